@@ -1,0 +1,73 @@
+"""What every command shares: the --debug state, one-line messages, progress bars."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+
+
+@dataclass
+class _State:
+    debug: bool = False
+
+
+STATE = _State()
+
+
+def print_error(message: str) -> None:
+    """One line on stderr: what is wrong and what to do."""
+    sys.stderr.write(f"anomap: error: {message}\n")
+
+
+def print_warning(message: str) -> None:
+    sys.stderr.write(f"anomap: warning: {message}\n")
+
+
+@contextlib.contextmanager
+def progress_bar(
+    description: str, *, delay_s: float = 2.0
+) -> Iterator[Callable[[int, int | None], None]]:
+    """A progress callback for library code; the bar appears only once work passes ``delay_s``.
+
+    Drawn on stderr so ``--json`` output on stdout stays clean.
+    """
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        DownloadColumn,
+        Progress,
+        TaskID,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    console = Console(stderr=True)
+    progress = Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        DownloadColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=True,
+    )
+    start = time.monotonic()
+    task: list[TaskID] = []
+
+    def update(done: int, total: int | None) -> None:
+        if not task:
+            if time.monotonic() - start < delay_s or not console.is_terminal:
+                return
+            progress.start()
+            task.append(progress.add_task(description, total=total))
+        progress.update(task[0], completed=done, total=total)
+
+    try:
+        yield update
+    finally:
+        if task:
+            progress.stop()

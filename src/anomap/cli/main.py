@@ -1,0 +1,107 @@
+"""The ``anomap`` command: thin typer commands that validate, call one library function, and map
+errors to exit codes (2 for bad input, with one line on stderr; a traceback only with --debug).
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from typing import Annotated
+
+import typer
+
+from anomap.cli import demo as demo_cmd
+from anomap.cli import info as info_cmd
+from anomap.cli import rig as rig_cmd
+from anomap.cli.common import STATE, print_error, print_warning
+
+app = typer.Typer(
+    name="anomap",
+    help="Robotic inspection: recordings to a 3D map of every fault, measured and compared.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+app.command("info")(info_cmd.info)
+app.command("demo")(demo_cmd.demo)
+app.add_typer(rig_cmd.app, name="rig")
+
+
+def _version(value: bool) -> None:
+    if value:
+        from anomap import __version__
+
+        typer.echo(f"anomap {__version__}")
+        raise typer.Exit
+
+
+@app.callback()
+def _root(
+    debug: Annotated[
+        bool, typer.Option("--debug", help="Show tracebacks and library warnings in full.")
+    ] = False,
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
+    ] = False,
+) -> None:
+    STATE.debug = debug
+
+
+def _show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: object = None,
+    line: str | None = None,
+) -> None:
+    from anomap.errors import AnomapWarning
+
+    if STATE.debug or not issubclass(category, AnomapWarning):
+        if STATE.debug:
+            sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+        return
+    print_warning(str(message))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: run the CLI and turn anomap errors into exit code 2."""
+    from anomap.errors import AnomapError
+
+    warnings.showwarning = _show_warning
+    # library warnings are one line each; repeats of the same warning add nothing
+    warnings.simplefilter("default")
+    try:
+        app(args=argv, standalone_mode=False)
+    except AnomapError as err:
+        if STATE.debug:
+            raise
+        print_error(str(err))
+        return err.exit_code
+    except typer.Exit as err:
+        return int(err.exit_code or 0)
+    except typer.Abort:
+        print_error("aborted")
+        return 130
+    except KeyboardInterrupt:
+        print_error("interrupted; outputs already written are complete, rerun to finish")
+        return 130
+    except Exception as err:  # click's usage errors
+        import click
+
+        if isinstance(err, click.ClickException):
+            err.show()
+            return err.exit_code
+        if STATE.debug:
+            raise
+        print_error(
+            f"internal error: {type(err).__name__}: {err} (rerun with --debug and report it)"
+        )
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,154 @@
+"""Loading YAML configuration into pydantic models, with errors a user can act on.
+
+A pydantic ValidationError becomes one line that names the file, the key path, what is wrong and
+the allowed keys or values (with a "did you mean" for typos).
+"""
+
+from __future__ import annotations
+
+import difflib
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from anomap.config.rig import Rig
+from anomap.errors import InputError, RigError
+
+M = TypeVar("M", bound=BaseModel)
+
+
+def _model_at(model: type[BaseModel], loc: tuple[str | int, ...]) -> type[BaseModel] | None:
+    """The pydantic model that holds the key at ``loc`` (for listing its allowed keys)."""
+    current: Any = model
+    for part in loc:
+        if not (isinstance(current, type) and issubclass(current, BaseModel)):
+            return None
+        field = current.model_fields.get(str(part))
+        if field is None:
+            # dict values (``sensors: {name: Sensor}``) are keyed by user names
+            continue
+        current = _innermost_model(field.annotation)
+    return current if isinstance(current, type) and issubclass(current, BaseModel) else None
+
+
+def _innermost_model(annotation: Any) -> Any:
+    args = getattr(annotation, "__args__", ())
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in args:
+        found = _innermost_model(arg)
+        if found is not None:
+            return found
+    return None
+
+
+def _without_union_tags(loc: tuple[str | int, ...]) -> tuple[str | int, ...]:
+    """Drop the discriminator tags pydantic puts in paths (``intrinsics.fov.width``)."""
+    from anomap.config.rig import INTRINSICS_MODELS
+
+    return tuple(
+        p
+        for i, p in enumerate(loc)
+        if not (i > 0 and p in INTRINSICS_MODELS and loc[i - 1] == "intrinsics")
+    )
+
+
+def _suggest(word: str, choices: list[str]) -> str:
+    close = difflib.get_close_matches(word, choices, n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def describe_validation_error(err: ValidationError, *, model: type[BaseModel], source: str) -> str:
+    """One line describing the first problem of ``err`` (and how many more there are)."""
+    problems: list[str] = []
+    # a typo'd key also shows as the right key "missing": report the typo first
+    items = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
+    for item in items:
+        loc = _without_union_tags(tuple(item["loc"]))
+        path = ".".join(str(p) for p in loc)
+        kind = item["type"]
+        if kind == "extra_forbidden":
+            parent = _model_at(model, loc[:-1])
+            allowed = sorted(parent.model_fields) if parent else []
+            key = str(loc[-1])
+            text = f"unknown key {key!r} at {path}{_suggest(key, allowed)}"
+            if allowed:
+                text += f"; allowed keys: {', '.join(allowed)}"
+        elif kind == "missing":
+            text = f"missing key {path}"
+        elif kind in ("literal_error", "enum"):
+            expected = item.get("ctx", {}).get("expected", "")
+            value = item.get("input")
+            choices = [c.strip().strip("'") for c in str(expected).replace(" or ", ",").split(",")]
+            hint = _suggest(str(value), choices) if isinstance(value, str) else ""
+            text = f"{path}: {value!r} is not allowed{hint}; allowed values: {expected}"
+        elif kind == "union_tag_invalid":
+            expected = item.get("ctx", {}).get("expected_tags", "")
+            tag = item.get("ctx", {}).get("tag", item.get("input"))
+            text = f"{path}: unknown model {tag!r}; allowed: {expected}"
+        else:
+            message = item["msg"].removeprefix("Value error, ")
+            text = f"{path}: {message}" if path else message
+        problems.append(text)
+    more = f" (and {len(problems) - 1} more problem(s))" if len(problems) > 1 else ""
+    return f"{source}: {problems[0]}{more}"
+
+
+def read_yaml(path: Path) -> Any:
+    """Parse a YAML file, with an InputError naming the file and line on failure."""
+    if not path.exists():
+        msg = f"{path} does not exist; check the path"
+        raise InputError(msg)
+    if not path.is_file():
+        msg = f"{path} is not a file"
+        raise InputError(msg)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        msg = f"cannot read {path}: {err}"
+        raise InputError(msg) from err
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        msg = f"{path}: invalid YAML{where}: {problem}"
+        raise InputError(msg) from err
+
+
+def load_model(model: type[M], data: Any, *, source: str, error: type[InputError]) -> M:
+    """Validate ``data`` as ``model``; a failure becomes ``error`` with a one-line message."""
+    if not isinstance(data, dict):
+        msg = f"{source}: expected a mapping of keys at the top level, got {type(data).__name__}"
+        raise error(msg)
+    try:
+        return model.model_validate(data)
+    except ValidationError as err:
+        msg = describe_validation_error(err, model=model, source=source)
+        raise error(msg) from err
+
+
+def load_rig(path: Path | str) -> Rig:
+    """Read and validate a rig file; ``intrinsics_file`` paths are made relative to it."""
+    path = Path(path)
+    data = read_yaml(path)
+    rig = load_model(Rig, data, source=str(path), error=RigError)
+    sensors = {}
+    for name, sensor in rig.sensors.items():
+        if sensor.intrinsics_file is not None and not sensor.intrinsics_file.is_absolute():
+            sensor = sensor.model_copy(
+                update={"intrinsics_file": (path.parent / sensor.intrinsics_file).resolve()}
+            )
+        sensors[name] = sensor
+    return rig.model_copy(update={"sensors": sensors})
+
+
+def save_yaml(path: Path, data: Any, *, header: str = "") -> Path:
+    """Write YAML atomically (temp file beside it, then rename)."""
+    from anomap.io.atomic import atomic_write_text
+
+    text = (header + "\n" if header else "") + yaml.safe_dump(data, sort_keys=False)
+    return atomic_write_text(path, text)

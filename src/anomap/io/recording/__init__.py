@@ -1,0 +1,96 @@
+"""Recordings: ROS 1 bags, ROS 2 bags (sqlite3, mcap) and plain folders, behind one protocol.
+
+``open_recording(path)`` picks the reader from what the path holds (not only its name), so a
+renamed file is still read correctly and a wrong file gets one clear error.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from anomap.errors import FormatError, RecordingError
+from anomap.io.recording.base import (
+    Damage,
+    Message,
+    ProgressCallback,
+    Recording,
+    RecordingFormat,
+    StampEntry,
+    TopicInfo,
+)
+
+__all__ = [
+    "READABLE_FORMATS",
+    "Damage",
+    "Message",
+    "ProgressCallback",
+    "Recording",
+    "RecordingFormat",
+    "StampEntry",
+    "TopicInfo",
+    "detect_format",
+    "open_recording",
+]
+
+READABLE_FORMATS = (
+    "ROS 1 .bag, ROS 2 bag folder (metadata.yaml with .db3 or .mcap), a single .mcap or .db3 "
+    "file, or an anomap folder recording (recording.yaml)"
+)
+
+_MAGIC: tuple[tuple[bytes, RecordingFormat], ...] = (
+    (b"#ROSBAG V2.0", "ros1"),
+    (b"\x89MCAP0\r\n", "ros2-mcap"),
+    (b"SQLite format 3\x00", "ros2-sqlite3"),
+)
+
+
+def _sniff(path: Path) -> RecordingFormat | None:
+    try:
+        with path.open("rb") as f:
+            head = f.read(16)
+    except OSError as err:
+        msg = f"cannot read {path}: {err.strerror}"
+        raise RecordingError(msg) from err
+    for magic, fmt in _MAGIC:
+        if head.startswith(magic):
+            return fmt
+    return None
+
+
+def detect_format(path: Path | str) -> RecordingFormat:
+    """The format of the recording at ``path``, from its content."""
+    path = Path(path)
+    if not path.exists():
+        msg = f"{path} does not exist; give the path of a recording ({READABLE_FORMATS})"
+        raise RecordingError(msg)
+    if path.is_dir():
+        if (path / "recording.yaml").is_file():
+            return "folder"
+        for child in sorted(path.iterdir()):
+            if child.suffix in (".db3", ".mcap") and child.is_file():
+                fmt = _sniff(child)
+                if fmt is not None:
+                    return fmt
+        msg = (
+            f"{path} is a folder but holds no recording: expected metadata.yaml with .db3/.mcap "
+            "files (ROS 2) or recording.yaml (anomap folder format, docs/folder-format.md)"
+        )
+        raise FormatError(msg)
+    fmt = _sniff(path)
+    if fmt is None:
+        msg = f"{path} is not a recording anomap can read; it reads {READABLE_FORMATS}"
+        raise FormatError(msg)
+    return fmt
+
+
+def open_recording(path: Path | str) -> Recording:
+    """Open the recording at ``path`` for streaming reads (use it as a context manager)."""
+    path = Path(path)
+    fmt = detect_format(path)
+    if fmt == "folder":
+        from anomap.io.recording.folder import FolderRecording
+
+        return FolderRecording(path)
+    from anomap.io.recording.rosbag import RosbagRecording
+
+    return RosbagRecording(path)

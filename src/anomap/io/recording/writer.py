@@ -1,0 +1,319 @@
+"""Recording writers: typed records -> ROS 1 bag, ROS 2 bag (sqlite3 or mcap), or folder.
+
+::
+
+    with open_writer("run.bag", format="ros1") as w:
+        w.add_topic("/velodyne_points", "sensor_msgs/msg/PointCloud2", layout="velodyne")
+        w.add_topic("/tf_static", "tf2_msgs/msg/TFMessage", latched=True)
+        w.write("/velodyne_points", scan, log_ns=scan.stamp_ns + 100_000_000)
+
+Every writer is atomic: it writes into ``PATH.partial-XXXX/`` beside the target and renames the
+result onto ``PATH`` only when the ``with`` block ends cleanly; an exception removes the partial
+folder, so no half-written recording is ever left under the target name. (The result is written
+one level down, ``PATH.partial-XXXX/<name>``, because rosbag2 names its storage file after its
+folder: ``run/run.db3`` must not become ``run/run.partial-XXXX.db3``.) An existing recording is
+replaced only with ``overwrite=True``, and only once the new one is complete.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from anomap.core.records import SensorRecord
+from anomap.errors import InputError
+from anomap.io.recording.base import RecordingFormat
+from anomap.io.recording.encode import (
+    LayoutName,
+    PointLayout,
+    RosVersion,
+    check_msgtype,
+    encode_record,
+    serialize,
+    typestore_for,
+)
+
+if TYPE_CHECKING:
+    from types import TracebackType
+
+    from rosbags.interfaces import Connection, Qos
+
+WRITER_FORMATS: tuple[RecordingFormat, ...] = ("ros1", "ros2-sqlite3", "ros2-mcap", "folder")
+
+# rmw's "infinite" duration, as `ros2 bag record` writes it into offered_qos_profiles.
+_INFINITE_SEC = 9223372036
+_INFINITE_NSEC = 854775807
+
+
+@dataclass(slots=True)
+class TopicSpec:
+    """A topic added to a writer: its type, QoS, PointCloud2 layout and counters."""
+
+    name: str
+    msgtype: str
+    latched: bool
+    layout: PointLayout | LayoutName
+    sensor: str | None
+    count: int = 0
+
+
+class RecordingWriter:
+    """Base of the writers: topic bookkeeping, staging folder, atomic commit. Use ``with``.
+
+    path: the final recording path (a ``.bag`` file for ROS 1, a folder otherwise).
+    """
+
+    format: RecordingFormat
+
+    def __init__(self, path: Path | str, *, overwrite: bool = False) -> None:
+        self.path = Path(path)
+        self.overwrite = overwrite
+        if self.path.exists() and not overwrite:
+            msg = (
+                f"{self.path} exists already; pass overwrite=True (CLI: --overwrite) to replace "
+                "it, or choose another path"
+            )
+            raise InputError(msg)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._staging = Path(
+                tempfile.mkdtemp(prefix=f"{self.path.name}.partial-", dir=self.path.parent)
+            )
+        except OSError as err:
+            msg = f"cannot create {self.path}: {err.strerror}; check the folder and its permissions"
+            raise InputError(msg) from err
+        #: Where the recording is built; renamed onto ``path`` by :meth:`close`.
+        self.work_path = self._staging / self.path.name
+        self.topics: dict[str, TopicSpec] = {}
+        self._done = False
+
+    # -- topics and messages ----------------------------------------------------------------
+
+    def add_topic(
+        self,
+        name: str,
+        msgtype: str,
+        *,
+        latched: bool = False,
+        layout: PointLayout | LayoutName = "generic",
+        sensor: str | None = None,
+    ) -> None:
+        """Declare a topic before writing to it.
+
+        msgtype: ROS 1 or ROS 2 spelling (``sensor_msgs/Image``, ``sensor_msgs/msg/Image``).
+        latched: ROS 1 ``latching=1``; ROS 2 transient-local durability (``/tf_static``).
+        layout: PointCloud2 byte layout (``"velodyne"``, ``"ouster"``, ``"generic"``, or a
+            :class:`~anomap.io.recording.encode.PointLayout`).
+        sensor: folder recordings only: the sensor (and file folder) name; default derived from
+            the topic (see docs/folder-format.md). Bags ignore it.
+        """
+        self._check_open()
+        if not name.startswith("/"):
+            msg = f"topic {name!r} must start with '/', e.g. '/{name}'"
+            raise InputError(msg)
+        if name in self.topics:
+            msg = f"topic {name} was added twice; add each topic once"
+            raise InputError(msg)
+        spec = TopicSpec(name, check_msgtype(msgtype), latched, layout, sensor)
+        self._add_topic(spec)
+        self.topics[name] = spec
+
+    def write(self, topic: str, record: SensorRecord, *, log_ns: int | None = None) -> None:
+        """Write one record to a topic.
+
+        log_ns: the recorder's log time; default the record's stamp. Real drivers publish after
+            the sensor stamp, so callers that mimic them pass a later time.
+        """
+        self._check_open()
+        spec = self.topics.get(topic)
+        if spec is None:
+            msg = f"topic {topic} was not added; call add_topic({topic!r}, msgtype) first"
+            raise InputError(msg)
+        self._write(spec, record, record.stamp_ns if log_ns is None else int(log_ns))
+        spec.count += 1
+
+    # -- lifecycle --------------------------------------------------------------------------
+
+    def close(self) -> Path:
+        """Finish the recording and move it onto :attr:`path`; returns the path."""
+        if self._done:
+            return self.path
+        try:
+            self._finish()
+            self._commit()
+        except BaseException:
+            self.abort()
+            raise
+        self._done = True
+        return self.path
+
+    def abort(self) -> None:
+        """Drop everything written so far; the target path is left as it was."""
+        if self._done:
+            return
+        self._done = True
+        try:
+            self._abort()
+        finally:
+            shutil.rmtree(self._staging, ignore_errors=True)
+
+    def __enter__(self) -> RecordingWriter:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+    def _commit(self) -> None:
+        if self.path.exists() or self.path.is_symlink():
+            if not self.overwrite:
+                msg = (
+                    f"{self.path} appeared while writing; pass overwrite=True to replace it, "
+                    "or choose another path"
+                )
+                raise InputError(msg)
+            # Move the old recording into the staging folder so it goes with it.
+            self.path.replace(self._staging / f"{self.path.name}.old")
+        self.work_path.replace(self.path)
+        shutil.rmtree(self._staging, ignore_errors=True)
+
+    def _check_open(self) -> None:
+        if self._done:
+            msg = f"the writer for {self.path} is closed; open a new one to write more"
+            raise InputError(msg)
+
+    # -- format hooks -------------------------------------------------------------------------
+
+    def _add_topic(self, spec: TopicSpec) -> None:
+        raise NotImplementedError
+
+    def _write(self, spec: TopicSpec, record: SensorRecord, log_ns: int) -> None:
+        raise NotImplementedError
+
+    def _finish(self) -> None:
+        raise NotImplementedError
+
+    def _abort(self) -> None:
+        """Release open files before the staging folder is removed."""
+
+
+class RosbagWriter(RecordingWriter):
+    """ROS 1 (``.bag``) or ROS 2 (sqlite3 / mcap, rosbag2 version 9) via rosbags."""
+
+    def __init__(
+        self, path: Path | str, *, format: RecordingFormat, overwrite: bool = False
+    ) -> None:
+        super().__init__(path, overwrite=overwrite)
+        self.format = format
+        self.ros: RosVersion = "ros1" if format == "ros1" else "ros2"
+        self.typestore = typestore_for(self.ros)
+        self._connections: dict[str, Connection] = {}
+        self._writer: Any
+        try:
+            if format == "ros1":
+                from rosbags.rosbag1 import Writer as Writer1
+
+                self._writer = Writer1(self.work_path)
+            else:
+                from rosbags.rosbag2 import StoragePlugin
+                from rosbags.rosbag2 import Writer as Writer2
+
+                plugin = StoragePlugin.MCAP if format == "ros2-mcap" else StoragePlugin.SQLITE3
+                self._writer = Writer2(self.work_path, version=9, storage_plugin=plugin)
+            self._writer.open()
+        except BaseException:
+            shutil.rmtree(self._staging, ignore_errors=True)
+            raise
+
+    def _add_topic(self, spec: TopicSpec) -> None:
+        if spec.msgtype not in self.typestore.fielddefs:
+            msg = f"message type {spec.msgtype} is unknown to the {self.ros} typestore"
+            raise InputError(msg)
+        if self.ros == "ros1":
+            conn = self._writer.add_connection(
+                spec.name,
+                spec.msgtype,
+                typestore=self.typestore,
+                callerid="/anomap",
+                latching=1 if spec.latched else 0,
+            )
+        else:
+            conn = self._writer.add_connection(
+                spec.name,
+                spec.msgtype,
+                typestore=self.typestore,
+                offered_qos_profiles=[_qos(latched=spec.latched)],
+            )
+        self._connections[spec.name] = conn
+
+    def _write(self, spec: TopicSpec, record: SensorRecord, log_ns: int) -> None:
+        msg = encode_record(
+            record,
+            typestore=self.typestore,
+            msgtype=spec.msgtype,
+            seq=spec.count,
+            layout=spec.layout,
+        )
+        self._writer.write(
+            self._connections[spec.name], log_ns, serialize(msg, spec.msgtype, self.typestore)
+        )
+
+    def _finish(self) -> None:
+        self._writer.close()
+
+    def _abort(self) -> None:
+        self._writer.abort()
+
+
+def _qos(*, latched: bool) -> Qos:
+    """The offered QoS `ros2 bag record` stores: reliable; transient-local when latched."""
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
+
+    infinite = QosTime(_INFINITE_SEC, _INFINITE_NSEC)
+    return Qos(
+        history=QosHistory.KEEP_LAST if latched else QosHistory.UNKNOWN,
+        depth=1 if latched else 0,
+        reliability=QosReliability.RELIABLE,
+        durability=QosDurability.TRANSIENT_LOCAL if latched else QosDurability.VOLATILE,
+        deadline=infinite,
+        lifespan=infinite,
+        liveliness=QosLiveliness.AUTOMATIC,
+        liveliness_lease_duration=infinite,
+        avoid_ros_namespace_conventions=False,
+    )
+
+
+def open_writer(
+    path: Path | str, *, format: RecordingFormat, overwrite: bool = False
+) -> RecordingWriter:
+    """A writer for a new recording at ``path``; use it as a context manager.
+
+    format: ``ros1`` (a ``.bag`` file), ``ros2-sqlite3`` / ``ros2-mcap`` (a rosbag2 folder),
+        ``folder`` (anomap's plain folder layout, docs/folder-format.md).
+    Raises InputError when ``path`` exists and ``overwrite`` is False.
+    """
+    if format == "folder":
+        from anomap.io.recording.folder import FolderWriter
+
+        return FolderWriter(path, overwrite=overwrite)
+    if format in ("ros1", "ros2-sqlite3", "ros2-mcap"):
+        return RosbagWriter(path, format=format, overwrite=overwrite)
+    msg = f"unknown recording format {format!r}; use one of {', '.join(WRITER_FORMATS)}"
+    raise InputError(msg)
