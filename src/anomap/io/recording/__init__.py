@@ -66,6 +66,14 @@ def detect_format(path: Path | str) -> RecordingFormat:
     if path.is_dir():
         if (path / "recording.yaml").is_file():
             return "folder"
+        metadata = path / "metadata.yaml"
+        if metadata.is_file():
+            # rosbag2 names its storage there, also for file-compressed (.db3.zstd) bags
+            text = metadata.read_text(encoding="utf-8", errors="replace")
+            if "storage_identifier: mcap" in text:
+                return "ros2-mcap"
+            if "storage_identifier: sqlite3" in text:
+                return "ros2-sqlite3"
         for child in sorted(path.iterdir()):
             if child.suffix in (".db3", ".mcap") and child.is_file():
                 fmt = _sniff(child)
