@@ -50,7 +50,7 @@ def make_recording(
     if pixels is None:
         pixels = np.full((12, 16), 29315, dtype=np.uint16)
     if scan_points is None:
-        scan_points = np.random.default_rng(0).normal(size=(100, 3)) + [5, 0, 0]
+        scan_points = np.random.default_rng(0).normal(size=(100, 3)) + np.array([5.0, 0, 0])
     with open_writer(path, format=fmt) as w:  # type: ignore[arg-type]
         w.add_topic("/tf_static", "tf2_msgs/msg/TFMessage", latched=True)
         w.add_topic("/velodyne_points", "sensor_msgs/msg/PointCloud2", layout="velodyne")

@@ -199,7 +199,7 @@ def test_rig_init_drafts_a_rig_that_resolves(
 ) -> None:
     rec = recording_factory()
     out_rig = tmp_path / "draft.yaml"
-    code, out, err = run(["rig", "init", str(rec), "--out", str(out_rig)], capsys)
+    code, _, err = run(["rig", "init", str(rec), "--out", str(out_rig)], capsys)
     assert code == 0, err
     from anomap.config.loading import load_rig
 
