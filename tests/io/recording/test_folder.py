@@ -319,3 +319,26 @@ def test_camera_info_without_its_image_topic_is_refused(tmp_path: Path) -> None:
         w.add_topic("/cam/camera_info", "sensor_msgs/msg/CameraInfo")
         w.write("/cam/camera_info", info)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_one_env_csv_serves_both_ambient_sensors(tmp_path: Path) -> None:
+    """The issue's layout: `env.csv` with temperature and humidity columns side by side."""
+    from anomap.io.recording import open_recording
+    from anomap.sim.sample import write_sample_recording
+
+    rec = write_sample_recording(tmp_path / "rec", format="folder", duration_s=2.0)
+    (rec / "env_temperature.csv").unlink()
+    (rec / "env_humidity.csv").unlink()
+    (rec / "env.csv").write_text(
+        "stamp_ns,temperature_c,relative_humidity\n"
+        "1700000000500000000,21.0,0.45\n1700000001500000000,21.5,0.5\n"
+    )
+    manifest = (rec / "recording.yaml").read_text()
+    manifest = manifest.replace("files: env_temperature.csv", "files: env.csv")
+    manifest = manifest.replace("files: env_humidity.csv", "files: env.csv")
+    (rec / "recording.yaml").write_text(manifest)
+    with open_recording(rec) as recording:
+        temps = [m.record.value for m in recording.messages(["/env/temperature"])]  # type: ignore[union-attr]
+        hums = [m.record.value for m in recording.messages(["/env/humidity"])]  # type: ignore[union-attr]
+    assert temps == [21.0, 21.5]
+    assert hums == [0.45, 0.5]
