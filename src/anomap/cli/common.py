@@ -37,7 +37,7 @@ def progress_bar(
     from rich.console import Console
     from rich.progress import (
         BarColumn,
-        DownloadColumn,
+        MofNCompleteColumn,
         Progress,
         TaskID,
         TextColumn,
@@ -49,7 +49,7 @@ def progress_bar(
     progress = Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
-        DownloadColumn(),
+        MofNCompleteColumn(),
         TimeElapsedColumn(),
         TimeRemainingColumn(),
         console=console,
