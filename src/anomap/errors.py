@@ -38,6 +38,17 @@ class CalibrationError(AnomapError):
     """Intrinsics or extrinsics are missing, inconsistent or cannot be resolved."""
 
 
+class AlignmentError(AnomapError):
+    """Two point clouds could not be aligned trustworthily (too little overlap, too low fitness)."""
+
+
+class MappingError(AnomapError):
+    """Mapping cannot go on without writing a wrong map: odometry lost, no usable scans or poses.
+
+    The message says where (scan index and stamp) and why, and what to change.
+    """
+
+
 class AnomapWarning(UserWarning):
     """Base of warnings: the run goes on, but the user should know."""
 

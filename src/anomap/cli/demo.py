@@ -7,21 +7,38 @@ from typing import Annotated
 
 import typer
 
+from anomap.cli.common import progress_bar
+
 
 def demo(
     out: Annotated[
         Path, typer.Option("--out", "-o", help="Folder for everything the demo writes.")
     ] = Path("build/demo"),
     fmt: Annotated[
-        str, typer.Option("--format", help="ros1, ros2-sqlite3, ros2-mcap or folder.")
+        str, typer.Option("--format", help="ros2-sqlite3, ros1, ros2-mcap (mcap) or folder.")
     ] = "ros2-sqlite3",
     seed: Annotated[
         int, typer.Option(help="Simulator seed; the same seed gives the same data.")
     ] = 0,
+    duration: Annotated[
+        float, typer.Option("--duration", help="Seconds of recording to simulate.")
+    ] = 6.0,
+    scale: Annotated[
+        float, typer.Option("--scale", help="Image resolution factor (0-1], for quick runs.")
+    ] = 1.0,
 ) -> None:
-    """Write a sample robot-rig recording, then report on it (grows with the pipeline)."""
+    """Simulate the machine room (a quadruped with LiDAR, thermal and acoustic cameras), then
+    report on the recording (grows with the pipeline)."""
     from anomap.demo import run_demo
 
-    result = run_demo(out, recording_format=fmt, seed=seed)
+    with progress_bar("simulating") as progress:
+        result = run_demo(
+            out,
+            recording_format=fmt,
+            seed=seed,
+            duration_s=duration,
+            scale=scale,
+            progress=progress,
+        )
     typer.echo(result.text)
     typer.echo(f"report: {result.report}")

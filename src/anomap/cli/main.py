@@ -10,9 +10,12 @@ from typing import Annotated
 
 import typer
 
+from anomap.cli import align as align_cmd
 from anomap.cli import demo as demo_cmd
 from anomap.cli import info as info_cmd
+from anomap.cli import map as map_cmd
 from anomap.cli import rig as rig_cmd
+from anomap.cli import sim as sim_cmd
 from anomap.cli.common import STATE, print_error, print_warning
 
 app = typer.Typer(
@@ -24,7 +27,10 @@ app = typer.Typer(
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 app.command("info")(info_cmd.info)
+app.command("align")(align_cmd.align)
 app.command("demo")(demo_cmd.demo)
+app.command("sim")(sim_cmd.sim)
+app.command("map")(map_cmd.map_)
 app.add_typer(rig_cmd.app, name="rig")
 
 

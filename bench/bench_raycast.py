@@ -1,0 +1,235 @@
+"""Benchmark: rays per second of ``SceneRaycaster.cast`` and the render time of each sensor.
+
+The issue's goal: >= 10 M rays/s on 2 cores for a scene of ~100k triangles. The scene is a
+plant room: subdivided floor, ceiling and walls, 300 boxes (cabinets, ducts) and 60 pipes,
+~100k triangles. Rays: a 1920 x 1080 camera's pixels (coherent) and a LiDAR-like sphere of
+random directions from one point (incoherent), each cast ``--repeat`` times (best kept).
+Beside it, in the same run: Open3D's raw ``cast_rays`` (the wrapper's overhead) and the naive
+way, numpy brute-force Möller–Trumbore over all triangles on ``--naive-rays`` rays,
+extrapolated. Then one render of each sensor model in the same scene.
+
+    .venv/bin/python bench/bench_raycast.py --rays 2000000
+prints one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import time
+from collections.abc import Callable
+from functools import partial
+from typing import Any
+
+import numpy as np
+
+
+def _scene() -> Any:
+    from anomap.sim import geometry as g
+    from anomap.sim.scene import Material, Scene, SceneObject, SurfacePatch
+
+    rng = np.random.default_rng(0)
+    concrete = Material("concrete", texture="concrete", emissivity=0.95)
+    metal = Material("metal", (0.7, 0.7, 0.72), texture="metal", emissivity=0.3)
+    objs: list[SceneObject] = []
+
+    def add(label: str, mesh: tuple[Any, Any], mat: Material, temp: float) -> None:
+        objs.append(SceneObject(len(objs) + 1, f"{label}{len(objs)}", label, *mesh, mat, temp))
+
+    lx, ly, h = 12.0, 9.0, 3.5
+    add(
+        "floor",
+        g.quad((-lx / 2, -ly / 2, 0), (lx, 0, 0), (0, ly, 0), subdivisions=120),
+        concrete,
+        19.0,
+    )
+    add(
+        "ceiling",
+        g.quad((-lx / 2, -ly / 2, h), (0, ly, 0), (lx, 0, 0), subdivisions=120),
+        concrete,
+        23.0,
+    )
+    for corner, u in (
+        ((-lx / 2, -ly / 2, 0), (0, ly, 0)),
+        ((lx / 2, ly / 2, 0), (0, -ly, 0)),
+        ((lx / 2, -ly / 2, 0), (-lx, 0, 0)),
+        ((-lx / 2, ly / 2, 0), (lx, 0, 0)),
+    ):
+        add("wall", g.quad(corner, (0, 0, h), u, subdivisions=60), concrete, 21.0)
+    for _ in range(300):
+        c = rng.uniform((-5.5, -4.0, 0.2), (5.5, 4.0, 3.2))
+        add("box", g.box(c, rng.uniform(0.1, 0.6, 3)), metal, float(rng.uniform(20, 40)))
+    for _ in range(60):
+        p0 = rng.uniform((-5.0, -4.0, 2.6), (5.0, 4.0, 3.3))
+        p1 = p0 + np.append(rng.normal(size=2), 0.0) * 1.5
+        add("pipe", g.cylinder(p0, p1, float(rng.uniform(0.03, 0.1)), segments=48), metal, 45.0)
+    patch = SurfacePatch(3, "disk", center=(-lx / 2, 0.0, 1.5), radius_m=0.3, delta_t_c=12.0)
+    return Scene("bench-plant-room", tuple(objs), patches=(patch,))
+
+
+def _best(fn: Callable[[], Any], repeat: int) -> float:
+    """Best wall time of ``repeat`` calls."""
+    return min(_timed(fn)[0] for _ in range(repeat))
+
+
+def _timed(fn: Callable[[], Any]) -> tuple[float, float]:
+    """(wall s, process CPU s over all threads) of one call. On a shared machine the CPU time
+    says what the work costs, the wall time what this run happened to get."""
+    t, c = time.perf_counter(), time.process_time()
+    fn()
+    return time.perf_counter() - t, time.process_time() - c
+
+
+def _camera_rays(width: int, height: int) -> np.ndarray:
+    """Pixel rays of a 70 deg x 43 deg camera looking along map +x (x forward)."""
+    from anomap.core.camera import PinholeCamera
+
+    cam = PinholeCamera.from_fov(width, height, hfov_deg=70.0, vfov_deg=43.0)
+    u, v = np.meshgrid(np.arange(float(width)), np.arange(float(height)))
+    rays, _ = cam.unproject(np.stack([u.ravel(), v.ravel()], 1))
+    R = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    out: np.ndarray = rays @ R.T
+    return out
+
+
+def _moller_trumbore(
+    o: np.ndarray, d: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray
+) -> float:
+    """Nearest hit distance of one ray over all triangles (numpy over the triangles)."""
+    p = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, p)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / det
+        s = o - v0
+        u = np.einsum("ij,ij->i", s, p) * inv
+        q = np.cross(s, e1)
+        w = (q @ d) * inv
+        t = np.einsum("ij,ij->i", e2, q) * inv
+    ok = (np.abs(det) > 1e-12) & (u >= 0) & (w >= 0) & (u + w <= 1) & (t > 1e-9)
+    return float(t[ok].min()) if ok.any() else float("inf")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--rays", type=int, default=2_000_000, help="incoherent rays per cast")
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--naive-rays", type=int, default=100)
+    parser.add_argument("--nthreads", type=int, default=0, help="Embree threads (0: all)")
+    args = parser.parse_args()
+
+    import open3d as o3d
+
+    from anomap.sim.raycast import SceneRaycaster
+    from anomap.sim.scene import AcousticSource
+    from anomap.sim.sensors import (
+        A70,
+        L515,
+        L515_RGB,
+        SORAMA_L642,
+        VLP16,
+        render_acoustic,
+        render_depth,
+        render_rgb,
+        render_sweep,
+        render_thermal,
+    )
+
+    scene = _scene()
+    n_tri = sum(len(o.triangles) for o in scene.objects)
+    t = time.perf_counter()
+    rc = SceneRaycaster(scene, nthreads=args.nthreads)
+    rc.cast(np.zeros(3), np.array([[1.0, 0.0, 0.0]]))  # Embree builds its BVH on first use
+    build_s = time.perf_counter() - t
+    origin = np.array([0.0, 0.0, 1.5])
+    rng = np.random.default_rng(1)
+    sphere = rng.normal(size=(args.rays, 3))
+    cam = _camera_rays(1920, 1080)
+    out: dict[str, Any] = {
+        "machine": {"cpus": os.cpu_count(), "loadavg_1min_at_start": os.getloadavg()[0]},
+        "scene_triangles": n_tri,
+        "scene_objects": len(scene.objects),
+        "build_s": round(build_s, 3),
+    }
+    unrefined = SceneRaycaster(scene, nthreads=args.nthreads, refine=False)
+    unrefined.cast(origin, sphere[:10])
+    cast: dict[str, Any] = {}
+    for name, dirs in (("camera_1920x1080_coherent", cam), ("sphere_incoherent", sphere)):
+        runs = [_timed(partial(rc.cast, origin, dirs)) for _ in range(args.repeat)]
+        wrapped = min(w for w, _ in runs)
+        cpu = min(c for _, c in runs)
+        rays32 = np.hstack([np.broadcast_to(origin - rc._offset, dirs.shape), dirs]).astype(
+            np.float32
+        )
+        tensor = o3d.core.Tensor.from_numpy(rays32)
+        raw = _best(partial(rc._o3d_scene.cast_rays, tensor, nthreads=args.nthreads), args.repeat)
+        plain = _best(partial(unrefined.cast, origin, dirs), args.repeat)
+        cast[name] = {
+            "rays": len(dirs),
+            "rays_per_s": round(len(dirs) / wrapped),
+            "rays_per_cpu_s": round(len(dirs) / cpu),
+            "rays_per_s_refine_off": round(len(dirs) / plain),
+            "open3d_cast_rays_per_s": round(len(dirs) / raw),
+        }
+    out["cast"] = cast
+
+    # The naive way: brute-force Möller–Trumbore in numpy over every triangle, one ray at a time.
+    V = np.concatenate([o.vertices[o.triangles] for o in scene.objects])
+    v0, e1, e2 = V[:, 0], V[:, 1] - V[:, 0], V[:, 2] - V[:, 0]
+    dirs = sphere[: args.naive_rays] / np.linalg.norm(
+        sphere[: args.naive_rays], axis=1, keepdims=True
+    )
+    t = time.perf_counter()
+    naive = np.array([_moller_trumbore(origin, d, v0, e1, e2) for d in dirs])
+    naive_s = time.perf_counter() - t
+    check = rc.cast(origin, dirs).range_m
+    out["naive_numpy_moller_trumbore"] = {
+        "rays": len(dirs),
+        "rays_per_s": round(len(dirs) / naive_s, 1),
+        "max_range_difference_m": float(np.max(np.abs(naive - check))),
+        "speedup_of_cast": round(cast["sphere_incoherent"]["rays_per_s"] / (len(dirs) / naive_s)),
+    }
+
+    # One render of each sensor in the same scene (first call includes nothing extra: the BVH
+    # is built above).
+    scene = dataclasses.replace(scene, sources=(AcousticSource((5.0, 1.0, 1.2), 80.0),))
+    T_cam = np.eye(4)
+    T_cam[:3, :3] = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    T_cam[:3, 3] = origin
+    T_lidar = np.eye(4)
+    T_lidar[:3, 3] = origin
+
+    def lidar_pose(times: np.ndarray) -> np.ndarray:
+        T = np.repeat(T_lidar[None], len(times), axis=0)
+        T[:, 0, 3] += 1.0 * times
+        return T
+
+    renders: dict[str, Callable[[], Any]] = {
+        "vlp16_sweep": lambda: render_sweep(
+            rc, scene, VLP16, lidar_pose, 0.0, np.random.default_rng(0)
+        ),
+        "thermal_a70_640x480": lambda: render_thermal(
+            rc, scene, A70.camera(), T_cam, A70, np.random.default_rng(0)
+        ),
+        "depth_l515_640x480": lambda: render_depth(
+            rc, scene, L515.camera(), T_cam, L515, np.random.default_rng(0)
+        ),
+        "rgb_1920x1080": lambda: render_rgb(
+            rc, scene, L515_RGB.camera(), T_cam, L515_RGB, np.random.default_rng(0)
+        ),
+        "acoustic_64x48": lambda: render_acoustic(
+            rc, scene, SORAMA_L642.camera(), T_cam, SORAMA_L642, np.random.default_rng(0)
+        ),
+    }
+    out["render_s"] = {name: round(_best(fn, args.repeat), 4) for name, fn in renders.items()}
+    out["machine"]["loadavg_1min_at_end"] = os.getloadavg()[0]
+    out["note"] = (
+        "rays_per_s: best wall time on this machine as it was (see loadavg: other jobs share "
+        "the cores); rays_per_cpu_s: rays per CPU-second, so 2 free cores give about twice it"
+    )
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()

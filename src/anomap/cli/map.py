@@ -1,0 +1,113 @@
+"""``anomap map``: a recording to a refined trajectory, a dense map and its quality."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from anomap.cli.common import progress_bar
+
+_STAGE_TEXT = {
+    "rig": "reading the rig's calibration",
+    "odometry": "odometry",
+    "refinement": "loop closures",
+    "map": "building the map",
+}
+
+
+class _StageProgress:
+    """One progress bar per mapping stage, for the library's ``(stage, done, total)``."""
+
+    def __init__(self) -> None:
+        self._stage: str | None = None
+        self._stack = contextlib.ExitStack()
+        self._update: Callable[[int, int | None], None] | None = None
+
+    def __call__(self, stage: str, done: int, total: int | None) -> None:
+        if stage != self._stage:
+            self.close()
+            self._stage = stage
+            self._update = self._stack.enter_context(progress_bar(_STAGE_TEXT.get(stage, stage)))
+        if self._update is not None:
+            self._update(done, total)
+
+    def close(self) -> None:
+        self._stack.close()
+        self._stack = contextlib.ExitStack()
+        self._update = None
+
+
+def map_(
+    recording: Annotated[
+        Path, typer.Argument(help="Bag (.bag, ROS 2 folder, .mcap, .db3) or folder recording.")
+    ],
+    rig: Annotated[Path, typer.Option("--rig", help="Rig file (sensors, topics, units).")],
+    out: Annotated[
+        Path,
+        typer.Option(
+            "--out",
+            "-o",
+            help="Output folder: trajectory.tum, map.ply, quality.json, config.resolved.yaml.",
+        ),
+    ],
+    poses: Annotated[
+        str,
+        typer.Option(
+            "--poses",
+            help="lidar (LiDAR odometry), rgbd (depth camera), recording (its /tf or odometry), "
+            "or auto: the LiDAR if the rig has one, else the depth camera, else the recording.",
+        ),
+    ] = "auto",
+    truth: Annotated[
+        Path | None,
+        typer.Option("--truth", help="Ground-truth TUM trajectory: adds ATE and RPE to quality."),
+    ] = None,
+    config: Annotated[
+        Path | None,
+        typer.Option(
+            "--config", help="YAML with mapping settings (e.g. a config.resolved.yaml) to use."
+        ),
+    ] = None,
+) -> None:
+    """Map RECORDING: odometry, loop closures and pose-graph refinement, then a dense map from
+    every scan at the refined poses. Stops with an error where the odometry is lost."""
+    from anomap.config.loading import load_model, read_yaml
+    from anomap.errors import InputError
+    from anomap.mapping.config import MapJobConfig
+    from anomap.mapping.run import run_mapping
+
+    data: dict[str, Any] = {}
+    source = "anomap map"
+    if config is not None:
+        loaded = read_yaml(config)
+        if loaded is not None and not isinstance(loaded, dict):
+            msg = f"{config}: expected a mapping of mapping settings at the top level"
+            raise InputError(msg)
+        data = dict(loaded or {})
+        source = str(config)
+    data["poses"] = poses
+    job = load_model(MapJobConfig, data, source=source, error=InputError)
+    stages = _StageProgress()
+    try:
+        result = run_mapping(recording, rig, out, config=job, truth_path=truth, progress=stages)
+    finally:
+        stages.close()
+    run = result.quality["run"]
+    typer.echo(
+        f"{result.out_dir}: {len(result.trajectory)} poses ({run['poses']}), "
+        f"{result.map_points} map points, {run['refinement'].get('loop_closures', 0)} loop "
+        f"closures; {result.recording_duration_s:.1f} s of recording in {result.seconds:.1f} s "
+        f"(real-time factor {result.real_time_factor:.2f})"
+    )
+    thickness = result.quality["map"]["surface_thickness"].get("mean_m")
+    if thickness is not None:
+        typer.echo(f"  surface thickness {100 * thickness:.2f} cm (mean, largest planes)")
+    trajectory = result.quality.get("trajectory")
+    if trajectory is not None:
+        ate = trajectory["ate"]["ate_m"]
+        rpe = trajectory["rpe"]["translation_m"]["rmse"]
+        typer.echo(f"  ATE {100 * ate:.2f} cm (RMSE, SE(3)-aligned), RPE {100 * rpe:.2f} cm / m")

@@ -1,0 +1,1 @@
+"""Mapping: odometry, loop closure, map building, alignment between inspections, map quality."""

@@ -1,0 +1,255 @@
+"""The dense inspection map: every sweep, deskewed at the refined trajectory, voxel-averaged.
+
+Seed 003 (Sec. 3.1) generates its inspection map decoupled from SLAM, from the refined
+high-rate trajectory; SLAM maps "are inherently sparse" (Sec. 2). Here each sweep is read again,
+every point moved with the sensor pose at its own time (interpolated on the refined
+trajectory), range- and crop-filtered, and averaged into voxels: a map point is the mean of the
+returns in its voxel, with
+
+- ``scan_count``: how many sweeps hit the voxel (uint16),
+- ``intensity``: the mean return intensity, when the scans have one (float32),
+- ``normals``: Open3D's PCA normals, turned towards the mean sensor position that saw the voxel.
+
+Memory is bounded by the map, not the recording: each sweep is reduced to its voxels at once and
+added to the map's sorted voxels in place; voxels the map does not have yet are inserted in
+batches.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from anomap.core.pointcloud import PointCloud
+from anomap.core.trajectory import Trajectory, interpolate_poses
+from anomap.mapping.config import MapConfig
+
+FloatArray = NDArray[np.float64]
+
+_KEY_BITS = 21
+_KEY_OFFSET = 1 << (_KEY_BITS - 1)
+_KEY_MASK = (1 << _KEY_BITS) - 1
+#: New voxels held back (summed per sweep) before they are inserted into the map at once.
+_MERGE_SIZE = 300_000
+
+
+# --------------------------------------------------------------------------------------------
+# kernels
+
+
+def voxel_keys(points: FloatArray, voxel_m: float) -> NDArray[np.int64]:
+    """One int64 key per point (N,) of ``points: (N, 3)``: 21 bits per axis (±10 km at 1 cm)."""
+    idx = np.floor(points / voxel_m).astype(np.int64) + _KEY_OFFSET
+    idx = np.clip(idx, 0, _KEY_MASK)
+    out: NDArray[np.int64] = (idx[:, 0] << (2 * _KEY_BITS)) | (idx[:, 1] << _KEY_BITS) | idx[:, 2]
+    return out
+
+
+def deskew_points(
+    points: FloatArray,
+    times_ns: NDArray[np.int64],
+    trajectory: Trajectory,
+    *,
+    bin_ns: int,
+    max_gap_ns: int | None = None,
+    extrapolate_ns: int = 0,
+) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
+    """Points ``(N, 3)`` of a sweep in the sensor frame, moved to the trajectory's frame with the
+    pose at each point's time ``times_ns: (N,)`` (binned to ``bin_ns``).
+
+    trajectory: sensor poses ``T_world_sensor``. Returns world points (N, 3), ok (N,) where the
+    trajectory covers the time, and the mean sensor position (3,) over the sweep.
+    """
+    if times_ns.shape[0] == 0:
+        return np.zeros((0, 3)), np.zeros(0, dtype=bool), np.full(3, np.nan)
+    # bins relative to the sweep's first point: small integers, counted instead of sorted
+    t0 = int(times_ns.min())
+    bins = (times_ns - t0) // bin_ns
+    present = np.bincount(bins) > 0
+    unique = np.flatnonzero(present)
+    inverse = (np.cumsum(present) - 1)[bins]
+    T, ok_bins = interpolate_poses(
+        trajectory,
+        t0 + unique * bin_ns + bin_ns // 2,
+        max_gap_ns=max_gap_ns,
+        extrapolate_ns=extrapolate_ns,
+    )
+    ok = ok_bins[inverse]
+    R = T[inverse, :3, :3]
+    t = T[inverse, :3, 3]
+    world = np.einsum("nij,nj->ni", R, points) + t
+    origin = T[ok_bins, :3, 3].mean(axis=0) if bool(ok_bins.any()) else np.full(3, np.nan)
+    return world, ok, origin
+
+
+def range_mask(points: FloatArray, *, min_m: float, max_m: float | None) -> NDArray[np.bool_]:
+    """Points ``(N, 3)`` of a sweep (sensor frame) within [min_m, max_m] of the sensor."""
+    r = np.linalg.norm(points, axis=1)
+    keep = np.isfinite(r) & (r >= min_m)
+    if max_m is not None:
+        keep &= r <= max_m
+    return keep
+
+
+def crop_mask(
+    points: FloatArray, lower: tuple[float, float, float], upper: tuple[float, float, float]
+) -> NDArray[np.bool_]:
+    """Points ``(N, 3)`` inside the axis-aligned box [lower, upper]."""
+    lo = np.asarray(lower)
+    hi = np.asarray(upper)
+    out: NDArray[np.bool_] = np.all((points >= lo) & (points <= hi), axis=1)
+    return out
+
+
+def estimate_normals(
+    points: FloatArray, viewpoints: FloatArray, *, radius_m: float, max_nn: int
+) -> NDArray[np.float32]:
+    """Unit normals (N, 3) of ``points: (N, 3)`` (Open3D PCA over a hybrid radius/kNN
+    neighbourhood), each turned towards its ``viewpoints: (N, 3)``."""
+    import open3d as o3d
+
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=radius_m, max_nn=max_nn))
+    normals = np.asarray(cloud.normals, dtype=np.float64)
+    flip = np.einsum("ij,ij->i", normals, viewpoints - points) < 0
+    normals[flip] *= -1.0
+    return normals.astype(np.float32)
+
+
+# --------------------------------------------------------------------------------------------
+# accumulation
+
+
+@dataclass(frozen=True, slots=True)
+class _Chunk:
+    keys: NDArray[np.int64]
+    sums: FloatArray  # (M, 8): x y z intensity vx vy vz points
+    scans: NDArray[np.int64]
+
+
+def _reduce(chunks: list[_Chunk]) -> _Chunk:
+    """Chunks summed per key into one, keys sorted and unique."""
+    keys = np.concatenate([c.keys for c in chunks])
+    sums = np.concatenate([c.sums for c in chunks])
+    scans = np.concatenate([c.scans for c in chunks])
+    unique, inverse = np.unique(keys, return_inverse=True)
+    m = unique.shape[0]
+    merged = np.zeros((m, sums.shape[1]))
+    for k in range(sums.shape[1]):
+        merged[:, k] = np.bincount(inverse, weights=sums[:, k], minlength=m)
+    counts = np.bincount(inverse, weights=scans, minlength=m).astype(np.int64)
+    return _Chunk(unique, merged, counts)
+
+
+class VoxelMap:
+    """Voxel averages of points added sweep by sweep (see the module doc)."""
+
+    def __init__(self, voxel_m: float) -> None:
+        self.voxel_m = voxel_m
+        self._map: _Chunk | None = None
+        self._pending: list[_Chunk] = []
+        self._pending_size = 0
+        self.has_intensity = False
+        self.sweeps = 0
+
+    def add(
+        self, points: FloatArray, origin: FloatArray, intensity: FloatArray | None = None
+    ) -> None:
+        """Add one sweep: world points (N, 3), the sensor position (3,), intensities (N,)."""
+        if points.shape[0] == 0:
+            return
+        # the sweep reduced to its voxels (one scan each) ...
+        keys = voxel_keys(points, self.voxel_m)
+        unique, inverse = np.unique(keys, return_inverse=True)
+        m = unique.shape[0]
+        sums = np.zeros((m, 8))
+        for k in range(3):
+            sums[:, k] = np.bincount(inverse, weights=points[:, k], minlength=m)
+        counts = np.bincount(inverse, minlength=m).astype(np.float64)
+        if intensity is not None:
+            self.has_intensity = True
+            sums[:, 3] = np.bincount(inverse, weights=intensity, minlength=m)
+        sums[:, 4:7] = origin[None, :] * counts[:, None]
+        sums[:, 7] = counts
+        chunk = _Chunk(unique, sums, np.ones(m, dtype=np.int64))
+        self.sweeps += 1
+        # ... added in place where the map has the voxel, held back where it has not
+        if self._map is not None:
+            mk = self._map.keys
+            at = np.minimum(np.searchsorted(mk, chunk.keys), mk.shape[0] - 1)
+            found = mk[at] == chunk.keys
+            self._map.sums[at[found]] += chunk.sums[found]
+            self._map.scans[at[found]] += 1
+            if bool(found.all()):
+                return
+            new = ~found
+            chunk = _Chunk(chunk.keys[new], chunk.sums[new], chunk.scans[new])
+        self._pending.append(chunk)
+        self._pending_size += chunk.keys.shape[0]
+        if self._pending_size >= _MERGE_SIZE:
+            self._merge()
+
+    def _merge(self) -> None:
+        if not self._pending:
+            return
+        # voxels new to the map, summed over the sweeps that saw them, inserted in key order
+        chunk = _reduce(self._pending)
+        self._pending = []
+        self._pending_size = 0
+        if self._map is None:
+            self._map = chunk
+            return
+        m = self._map
+        at = np.searchsorted(m.keys, chunk.keys)
+        self._map = _Chunk(
+            np.insert(m.keys, at, chunk.keys),
+            np.insert(m.sums, at, chunk.sums, axis=0),
+            np.insert(m.scans, at, chunk.scans),
+        )
+
+    def __len__(self) -> int:
+        self._merge()
+        return 0 if self._map is None else int(self._map.keys.shape[0])
+
+    def to_cloud(self, config: MapConfig) -> PointCloud:
+        """The map: voxels seen by ``min_scans_per_voxel`` sweeps, cropped, with normals.
+
+        positions: (N, 3) float64, map frame; fields ``scan_count`` (N,) uint16, ``intensity``
+        (N,) float32 when the sweeps had one, ``normals`` (N, 3) float32.
+        """
+        self._merge()
+        if self._map is None:
+            return PointCloud(np.zeros((0, 3)), {})
+        chunk = self._map
+        keep = chunk.scans >= config.min_scans_per_voxel
+        sums = chunk.sums[keep]
+        scans = chunk.scans[keep]
+        n = sums[:, 7:8]
+        positions = sums[:, :3] / n
+        viewpoints = sums[:, 4:7] / n
+        if config.crop_min_m is not None and config.crop_max_m is not None:
+            inside = crop_mask(positions, config.crop_min_m, config.crop_max_m)
+            positions, viewpoints, sums, scans, n = (
+                positions[inside],
+                viewpoints[inside],
+                sums[inside],
+                scans[inside],
+                n[inside],
+            )
+        fields: dict[str, NDArray[np.generic]] = {
+            "scan_count": np.minimum(scans, np.iinfo(np.uint16).max).astype(np.uint16)
+        }
+        if self.has_intensity:
+            fields["intensity"] = (sums[:, 3] / n[:, 0]).astype(np.float32)
+        if positions.shape[0] >= 3:
+            fields["normals"] = estimate_normals(
+                positions,
+                viewpoints,
+                radius_m=config.normal_radius_factor * config.voxel_size_m,
+                max_nn=config.normal_max_nn,
+            )
+        else:
+            fields["normals"] = np.zeros((positions.shape[0], 3), dtype=np.float32)
+        return PointCloud(positions, fields)

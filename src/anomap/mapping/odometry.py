@@ -1,0 +1,622 @@
+"""LiDAR odometry: KISS-ICP's engine, set up for the site's scale, with an IMU rotation prior.
+
+KISS-ICP (Vizzo et al. 2023) registers each sweep to a local voxel map with a robust
+point-to-point ICP, after deskewing it with a constant-velocity model. ``KissICP.register_frame``
+takes the previous frame-to-frame motion as both the deskewing motion and the initial guess;
+seed 001 (Sec. 4.2) instead aligns scans "using the IMU data" first, then runs ICP. So
+:class:`LidarOdometry` drives the same KISS-ICP components (``Preprocessor``, ``voxel_down_sample``,
+``AdaptiveThreshold``, ``Registration``, ``VoxelHashMap``) in KISS-ICP's order, but with the
+IMU's rotation (over the sweep for deskewing, between sweeps for the initial guess) in place of
+the constant-velocity one, and with a gap-aware velocity model: a prediction over ``dt`` is the
+last motion scaled by ``dt / dt_prev``, so dropped sweeps do not break it.
+
+KISS-ICP's deskewing maps every point to the sensor frame at the *last* point's time (its
+timestamps are min-max normalised and the motion applied is ``exp((s - 1) log(delta))``); its
+poses are at that time. Trajectory stamps are sensor stamps, so :class:`RegisteredScan` also holds
+the pose at the sweep's header stamp, moved back along the sweep's motion.
+
+Frames: ``odom`` is the LiDAR frame at the end of the first sweep; ``T_odom_lidar`` is the LiDAR
+in it. Heavy imports (kiss_icp) happen in :class:`LidarOdometry`.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections import deque
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from anomap.core.records import ImuRecord, ScanRecord
+from anomap.core.transforms import invert_T
+from anomap.errors import DataQualityWarning, MappingError
+from anomap.mapping.config import KeyframeConfig, LidarOdometryConfig
+from anomap.mapping.imu import (
+    ImuBuffer,
+    gravity_levelling,
+    relative_rotation,
+    rotation_between,
+    specific_force_sum,
+    up_from_trajectory_forces,
+)
+from anomap.mapping.keyframes import Keyframe, KeyframeBuilder, resolve_keyframe_config
+
+FloatArray = NDArray[np.float64]
+ProgressCallback = Callable[[int, int | None], None]
+
+_NS = 1_000_000_000
+
+
+# --------------------------------------------------------------------------------------------
+# kernels
+
+
+def scan_ranges(points: FloatArray) -> FloatArray:
+    """Range of each point (N,) from the sensor origin; ``points: (N, 3)`` in the sensor frame."""
+    out: FloatArray = np.linalg.norm(points, axis=1)
+    return out
+
+
+def resolve_lidar_config(config: LidarOdometryConfig, points: FloatArray) -> LidarOdometryConfig:
+    """``config`` with its scale-dependent ``None`` fields set from a first scan (N, 3).
+
+    The site's scale is the range distribution of the first sweep: the 95th percentile sets the
+    voxel (``voxel_range_divisor``), the 99th the max range. KISS-ICP derives both from the
+    sensor's nominal range instead, which indoors is ten times the site.
+    """
+    ranges = scan_ranges(points)
+    ranges = ranges[np.isfinite(ranges) & (ranges > config.min_range_m)]
+    if ranges.size == 0:
+        msg = "the first scan has no returns beyond min_range_m; cannot derive the site's scale"
+        raise MappingError(msg)
+    p95, p99 = (float(v) for v in np.percentile(ranges, [95.0, 99.0]))
+    voxel = config.voxel_size_m
+    if voxel is None:
+        voxel = float(np.clip(p95 / config.voxel_range_divisor, 0.1, 1.0))
+        voxel = round(voxel, 3)
+    max_range = config.max_range_m
+    if max_range is None:
+        max_range = round(max(1.5 * p99, 10.0 * voxel), 2)
+    threshold = config.initial_threshold_m or round(2.0 * voxel, 3)
+    return config.model_copy(
+        update={"voxel_size_m": voxel, "max_range_m": max_range, "initial_threshold_m": threshold}
+    )
+
+
+def scale_motion(T: FloatArray, factor: float) -> FloatArray:
+    """The rigid motion ``T`` (4, 4) scaled by ``factor``: rotation vector and translation times
+    ``factor`` (constant linear and angular velocity, to first order in the coupling)."""
+    from scipy.spatial.transform import Rotation
+
+    out = np.eye(4)
+    out[:3, :3] = Rotation.from_rotvec(
+        Rotation.from_matrix(T[:3, :3]).as_rotvec() * factor
+    ).as_matrix()
+    out[:3, 3] = T[:3, 3] * factor
+    return out
+
+
+def motion_rates(delta: FloatArray, dt_s: float) -> tuple[float, float]:
+    """Speed (m/s) and turn rate (deg/s) of the motion ``delta`` (4, 4) over ``dt_s``."""
+    from anomap.core.transforms import rotation_angle_deg
+
+    dt = max(dt_s, 1e-6)
+    return float(np.linalg.norm(delta[:3, 3])) / dt, float(rotation_angle_deg(delta[:3, :3])) / dt
+
+
+# --------------------------------------------------------------------------------------------
+# one sweep at a time
+
+
+@dataclass(frozen=True, slots=True)
+class RegisteredScan:
+    """One registered sweep.
+
+    stamp_ns: the sweep's header stamp; end_ns: its last point's time.
+    T_odom_lidar: (4, 4) LiDAR pose at ``stamp_ns``; T_odom_lidar_end: at ``end_ns``.
+    points_end: (M, 3) float64, the deskewed sweep downsampled to half a voxel, in the LiDAR
+        frame at ``end_ns`` (what KISS-ICP adds to its map).
+    imu_used: whether the IMU gave the rotation prior.
+    """
+
+    index: int
+    stamp_ns: int
+    end_ns: int
+    T_odom_lidar: FloatArray
+    T_odom_lidar_end: FloatArray
+    points_end: FloatArray
+    imu_used: bool
+
+
+@dataclass(frozen=True, slots=True)
+class SkippedScan:
+    """A sweep that was not registered, and why (a DataQualityWarning is raised for it)."""
+
+    index: int
+    stamp_ns: int
+    reason: Literal["too_few_points", "stamp_not_increasing"]
+    detail: str
+
+
+class LidarOdometry:
+    """KISS-ICP's registration loop with an external rotation prior (see the module doc).
+
+    config: a resolved :class:`LidarOdometryConfig` (:func:`resolve_lidar_config`).
+    R_level_odom: (3, 3) gravity levelling of the odom frame, for ``z_limits_m``.
+    """
+
+    def __init__(
+        self, config: LidarOdometryConfig, *, R_level_odom: FloatArray | None = None
+    ) -> None:
+        from kiss_icp.config import KISSConfig  # type: ignore[import-untyped]
+        from kiss_icp.mapping import get_voxel_hash_map  # type: ignore[import-untyped]
+        from kiss_icp.preprocess import get_preprocessor  # type: ignore[import-untyped]
+        from kiss_icp.registration import get_registration  # type: ignore[import-untyped]
+        from kiss_icp.threshold import get_threshold_estimator  # type: ignore[import-untyped]
+
+        if config.voxel_size_m is None or config.max_range_m is None:
+            msg = "LidarOdometry needs a resolved config (resolve_lidar_config)"
+            raise MappingError(msg)
+        self.config = config
+        kiss = KISSConfig()
+        kiss.data.max_range = config.max_range_m
+        kiss.data.min_range = config.min_range_m
+        kiss.data.deskew = config.deskew
+        kiss.mapping.voxel_size = config.voxel_size_m
+        kiss.mapping.max_points_per_voxel = config.max_points_per_voxel
+        kiss.adaptive_threshold.initial_threshold = config.initial_threshold_m or 2.0
+        kiss.adaptive_threshold.min_motion_th = config.min_motion_m
+        kiss.registration.max_num_threads = config.threads
+        self._preprocessor = get_preprocessor(kiss)
+        self._registration = get_registration(kiss)
+        self._threshold = get_threshold_estimator(kiss)
+        self._local_map = get_voxel_hash_map(kiss)
+        self._voxel = config.voxel_size_m
+        self._R_level_odom = np.eye(3) if R_level_odom is None else R_level_odom
+        self.last_pose = np.eye(4)  # T_odom_lidar at the end of the last sweep
+        self.last_delta = np.eye(4)  # its motion over the last interval
+        self._last_end_ns: int | None = None
+        self._last_dt_s = 0.1
+        self.registered = 0
+
+    @property
+    def last_end_ns(self) -> int | None:
+        return self._last_end_ns
+
+    @property
+    def last_dt_s(self) -> float:
+        """Time between the last two registered sweeps."""
+        return self._last_dt_s
+
+    def register(
+        self,
+        scan: ScanRecord,
+        *,
+        index: int,
+        rotation_prior: Callable[[int, int], FloatArray | None] | None = None,
+    ) -> RegisteredScan | SkippedScan:
+        """Register one sweep; raise MappingError when the odometry is lost.
+
+        rotation_prior: ``(t0_ns, t1_ns) -> R_lidar(t0)_lidar(t1)`` (3, 3), or None where it
+            does not know (then the constant-velocity rotation is used).
+        """
+        cfg = self.config
+        points = scan.cloud.positions
+        offsets = scan.cloud.fields.get("time_offset_s")
+        times = np.asarray(offsets, dtype=np.float64) if offsets is not None else None
+        ranges = scan_ranges(points)
+        keep = np.isfinite(ranges) & (ranges >= cfg.min_range_m)
+        if cfg.max_range_m is not None:
+            keep &= ranges <= cfg.max_range_m
+        if int(keep.sum()) < cfg.min_points:
+            return SkippedScan(
+                index,
+                scan.stamp_ns,
+                "too_few_points",
+                f"{int(keep.sum())} returns in range, fewer than min_points={cfg.min_points}",
+            )
+        if not bool(keep.all()):
+            points = points[keep]
+            times = times[keep] if times is not None else None
+        use_times = times is not None and cfg.deskew and float(np.ptp(times)) > 0
+        t_min_ns = scan.stamp_ns + (round(float(times.min()) * _NS) if use_times else 0)  # type: ignore[union-attr]
+        end_ns = scan.stamp_ns + (round(float(times.max()) * _NS) if use_times else 0)  # type: ignore[union-attr]
+        span_s = (end_ns - t_min_ns) / _NS
+
+        # 1. time since the last sweep: not increasing -> skip, a jump too long -> lost
+        if self._last_end_ns is not None:
+            dt_s = (end_ns - self._last_end_ns) / _NS
+            if dt_s <= 0:
+                return SkippedScan(
+                    index,
+                    scan.stamp_ns,
+                    "stamp_not_increasing",
+                    f"its stamp is {-dt_s:.3f} s before the previous scan's end",
+                )
+            if dt_s > cfg.max_time_jump_s:
+                msg = (
+                    f"odometry lost at scan {index} (stamp {scan.stamp_ns} ns): {dt_s:.2f} s "
+                    f"since the last registered scan, more than max_time_jump_s="
+                    f"{cfg.max_time_jump_s} s, and the robot may have moved anywhere meanwhile; "
+                    "split the recording at the gap, or raise "
+                    "lidar_odometry.max_time_jump_s if it stood still"
+                )
+                raise MappingError(msg)
+        else:
+            dt_s = self._last_dt_s
+
+        # 2. motion prediction: constant velocity scaled to the gap, rotation from the IMU
+        first = self._last_end_ns is None
+        delta_pred = np.eye(4) if first else scale_motion(self.last_delta, dt_s / self._last_dt_s)
+        delta_sweep = (
+            np.eye(4) if first else scale_motion(self.last_delta, span_s / self._last_dt_s)
+        )
+        imu_used = False
+        if rotation_prior is not None:
+            R_sweep = rotation_prior(t_min_ns, end_ns) if use_times else np.eye(3)
+            R_step = None if first else rotation_prior(self._last_end_ns or 0, end_ns)
+            if R_sweep is not None and (first or R_step is not None):
+                delta_sweep[:3, :3] = R_sweep
+                if R_step is not None:
+                    delta_pred[:3, :3] = R_step
+                imu_used = True
+        initial_guess = self.last_pose @ delta_pred
+
+        # 3. deskew (KISS-ICP: to the last point's time), 4. optional floor/ceiling filter
+        if use_times:
+            frame = self._preprocessor.preprocess(points, times, delta_sweep)
+        else:
+            frame = self._preprocessor.preprocess(points, np.zeros(0), np.eye(4))
+        registration_frame = frame
+        if cfg.z_limits_m is not None:
+            R = self._R_level_odom @ initial_guess[:3, :3]
+            z = frame @ R[2]
+            band = (z >= cfg.z_limits_m[0]) & (z <= cfg.z_limits_m[1])
+            registration_frame = frame[band]
+
+        # 5. voxelize, 6. ICP against the local map (KISS-ICP's register_frame)
+        from kiss_icp.voxelization import voxel_down_sample  # type: ignore[import-untyped]
+
+        frame_downsample = voxel_down_sample(frame, self._voxel * 0.5)
+        source = voxel_down_sample(registration_frame, self._voxel * 1.5)
+        if source.shape[0] < cfg.min_points // 4:
+            return SkippedScan(
+                index,
+                scan.stamp_ns,
+                "too_few_points",
+                f"{source.shape[0]} points left for registration after filtering",
+            )
+        sigma = self._threshold.get_threshold()
+        new_pose = self._registration.align_points_to_map(
+            points=source,
+            voxel_map=self._local_map,
+            initial_guess=initial_guess,
+            max_correspondance_distance=3.0 * sigma,
+            kernel=sigma,
+        )
+        new_pose = np.asarray(new_pose, dtype=np.float64)
+
+        # 7. a plausible motion, or the track is lost
+        delta = invert_T(self.last_pose) @ new_pose if np.isfinite(new_pose).all() else None
+        if delta is None:
+            msg = (
+                f"odometry lost at scan {index} (stamp {scan.stamp_ns} ns): ICP returned a "
+                "non-finite pose; check the scan for corrupt points"
+            )
+            raise MappingError(msg)
+        if not first and imu_used and rotation_prior is not None:
+            from anomap.core.transforms import rotation_angle_deg
+
+            disagreement = float(rotation_angle_deg(delta_pred[:3, :3].T @ delta[:3, :3]))
+            if disagreement > cfg.max_imu_disagreement_deg:
+                msg = (
+                    f"odometry lost at scan {index} (stamp {scan.stamp_ns} ns): registration "
+                    f"turned {disagreement:.1f} deg away from the IMU's rotation "
+                    f"(max_imu_disagreement_deg={cfg.max_imu_disagreement_deg}); the scan "
+                    "matched the wrong place (too few structures in view, or a jump in the "
+                    "data); check the recording there, or use --poses recording"
+                )
+                raise MappingError(msg)
+        if not first:
+            speed, turn = motion_rates(delta, dt_s)
+            if speed > cfg.max_speed_m_s or turn > cfg.max_turn_rate_deg_s:
+                msg = (
+                    f"odometry lost at scan {index} (stamp {scan.stamp_ns} ns): registration "
+                    f"implies {speed:.1f} m/s and {turn:.0f} deg/s (limits: max_speed_m_s="
+                    f"{cfg.max_speed_m_s}, max_turn_rate_deg_s={cfg.max_turn_rate_deg_s}); "
+                    "the scan matched the wrong place (too few structures in view, or a jump "
+                    "in the data); check the recording there, or use --poses recording"
+                )
+                raise MappingError(msg)
+
+        # 8. update: threshold model, local map, velocity, pose (KISS-ICP's order)
+        self._threshold.update_model_deviation(invert_T(initial_guess) @ new_pose)
+        self._local_map.update(frame_downsample, new_pose)
+        if not first:
+            self.last_delta = delta
+            self._last_dt_s = dt_s
+        self.last_pose = new_pose
+        self._last_end_ns = end_ns
+        self.registered += 1
+
+        # the pose at the header stamp: back along the sweep's estimated motion
+        T_stamp = new_pose.copy()
+        back_s = (end_ns - scan.stamp_ns) / _NS
+        if back_s > 0:
+            sweep_motion = scale_motion(self.last_delta, back_s / self._last_dt_s)
+            if imu_used and rotation_prior is not None:
+                R_back = rotation_prior(scan.stamp_ns, end_ns)
+                if R_back is not None:
+                    sweep_motion[:3, :3] = R_back
+            T_stamp = new_pose @ invert_T(sweep_motion)
+        return RegisteredScan(
+            index, scan.stamp_ns, end_ns, T_stamp, new_pose, frame_downsample, imu_used
+        )
+
+
+# --------------------------------------------------------------------------------------------
+# a recording's sweeps
+
+
+@dataclass(frozen=True, slots=True)
+class OdometryStats:
+    """What happened during odometry: counts of registered/skipped sweeps and IMU use."""
+
+    scans: int
+    registered: int
+    skipped_empty: int
+    skipped_time: int
+    imu_used: int
+    imu_samples: int
+    seconds: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "scans": self.scans,
+            "registered": self.registered,
+            "skipped_empty": self.skipped_empty,
+            "skipped_time": self.skipped_time,
+            "imu_used": self.imu_used,
+            "imu_samples": self.imu_samples,
+            "seconds": round(self.seconds, 3),
+        }
+
+
+@dataclass(frozen=True, slots=True)
+class LidarOdometryResult:
+    """Odometry of a whole recording.
+
+    stamps_ns: (S,) sensor stamps of the registered sweeps; T_odom_lidar: (S, 4, 4) at them.
+    R_level_odom: (3, 3) gravity levelling of the odom frame (identity without an IMU).
+    keyframes: the pose-graph nodes with their submaps.
+    config: the resolved odometry config; keyframe_config likewise.
+    """
+
+    stamps_ns: NDArray[np.int64]
+    T_odom_lidar: FloatArray
+    R_level_odom: FloatArray
+    keyframes: tuple[Keyframe, ...]
+    config: LidarOdometryConfig
+    keyframe_config: KeyframeConfig
+    stats: OdometryStats
+    scan_indices: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+
+
+def run_lidar_odometry(
+    records: Iterable[ScanRecord | ImuRecord],
+    *,
+    config: LidarOdometryConfig,
+    keyframe_config: KeyframeConfig,
+    T_base_lidar: FloatArray,
+    T_base_imu: FloatArray | None,
+    progress: ProgressCallback | None = None,
+    total_scans: int | None = None,
+) -> LidarOdometryResult:
+    """LiDAR odometry over a stream of sweeps and IMU samples (in log order).
+
+    Sweeps wait (at most ``imu_wait_scans``) for the IMU to cover them. Recoverable bad input
+    (sweeps without points, stamps that go back, an IMU that is missing or lags) draws a
+    DataQualityWarning; a lost track raises MappingError naming the scan and stamp.
+    """
+    import time
+
+    started = time.perf_counter()
+    imu = ImuBuffer()
+    pending: deque[tuple[int, ScanRecord]] = deque()
+    odometry: LidarOdometry | None = None
+    builder: KeyframeBuilder | None = None
+    resolved = config
+    resolved_kf = keyframe_config
+    R_lidar_imu = None
+    if T_base_imu is not None:
+        R_lidar_imu = (invert_T(T_base_lidar) @ T_base_imu)[:3, :3]
+    stamps: list[int] = []
+    poses: list[FloatArray] = []
+    indices: list[int] = []
+    skipped: dict[str, list[SkippedScan]] = {"too_few_points": [], "stamp_not_increasing": []}
+    imu_used = 0
+    n_scans = 0
+    R_level_odom = np.eye(3)
+    first_end: list[Any] = [np.eye(4), 0.0]  # the first sweep's end pose and its stamp offset
+    force_state: list[Any] = [np.zeros(3), np.iinfo(np.int64).min]  # sum in odom, last stamp
+    period = [np.iinfo(np.int64).max]  # the shortest time between registered sweeps
+    gaps: list[tuple[float, int, int]] = []  # (seconds, scan index, stamp) of bridged jumps
+
+    def imu_mode() -> Literal["orientation", "gyro"] | None:
+        if config.imu_rotation == "none" or R_lidar_imu is None or len(imu) == 0:
+            return None
+        has_q = imu.series().orientation_xyzw is not None
+        if config.imu_rotation == "orientation":
+            return "orientation" if has_q else "gyro"
+        if config.imu_rotation == "gyro":
+            return "gyro"
+        return "orientation" if has_q else "gyro"
+
+    def prior(t0: int, t1: int) -> FloatArray | None:
+        mode = imu_mode()
+        if mode is None or R_lidar_imu is None:
+            return None
+        R = relative_rotation(imu.series(), t0, t1, mode=mode)
+        if R is None:
+            return None
+        out: FloatArray = R_lidar_imu @ R @ R_lidar_imu.T
+        return out
+
+    def process(index: int, scan: ScanRecord) -> None:
+        nonlocal odometry, builder, resolved, resolved_kf, imu_used, R_level_odom
+        if odometry is None:
+            finite = scan.cloud.positions[np.isfinite(scan.cloud.positions).all(axis=1)]
+            if finite.shape[0] < config.min_points:
+                skipped["too_few_points"].append(
+                    SkippedScan(index, scan.stamp_ns, "too_few_points", "before the first scan")
+                )
+                return
+            resolved = resolve_lidar_config(config, finite)
+            resolved_kf = resolve_keyframe_config(
+                keyframe_config, voxel_m=float(resolved.voxel_size_m or 0.2)
+            )
+            if R_lidar_imu is not None and len(imu):
+                R_level_imu = gravity_levelling(imu.series(), scan.stamp_ns)
+                if R_level_imu is not None:
+                    R_level_odom = R_level_imu @ R_lidar_imu.T
+            odometry = LidarOdometry(resolved, R_level_odom=R_level_odom)
+            builder = KeyframeBuilder(resolved_kf, R_level_odom=R_level_odom)
+        result = odometry.register(scan, index=index, rotation_prior=prior)
+        if isinstance(result, SkippedScan):
+            skipped[result.reason].append(result)
+            return
+        assert builder is not None
+        if len(poses) == 1 and odometry.registered == 2:
+            # the first sweep's stamp pose needed a velocity, known only now
+            poses[0] = first_end[0] @ invert_T(
+                scale_motion(odometry.last_delta, first_end[1] / odometry.last_dt_s)
+            )
+        elif not poses:
+            first_end[:] = [result.T_odom_lidar_end, (result.end_ns - result.stamp_ns) / _NS]
+        if stamps:
+            gap = result.stamp_ns - stamps[-1]
+            period[0] = min(period[0], gap)
+            if gap > 2.5 * period[0]:
+                gaps.append((gap / _NS, index, result.stamp_ns))
+        builder.add(result)
+        stamps.append(result.stamp_ns)
+        poses.append(result.T_odom_lidar)
+        indices.append(index)
+        imu_used += int(result.imu_used)
+        if R_lidar_imu is not None and len(imu):
+            # gravity over the whole run: the IMU's forces turned into the odometry frame
+            f_sum, count = specific_force_sum(imu.series(), force_state[1], result.end_ns)
+            if count:
+                force_state[0] = force_state[0] + result.T_odom_lidar_end[:3, :3] @ (
+                    R_lidar_imu @ f_sum
+                )
+            force_state[1] = result.end_ns
+        if progress is not None:
+            progress(index + 1, total_scans)
+        imu.drop_before(result.end_ns - 2 * _NS)
+
+    def ready(scan: ScanRecord) -> bool:
+        if R_lidar_imu is None or config.imu_rotation == "none":
+            return True
+        offsets = scan.cloud.fields.get("time_offset_s")
+        end = scan.stamp_ns + (round(float(np.max(offsets)) * _NS) if offsets is not None else 0)
+        return imu.covers(end)
+
+    for record in records:
+        if isinstance(record, ImuRecord):
+            imu.add(record)
+        elif isinstance(record, ScanRecord):
+            pending.append((n_scans, record))
+            n_scans += 1
+        else:
+            continue
+        while pending and (ready(pending[0][1]) or len(pending) > config.imu_wait_scans):
+            process(*pending.popleft())
+    while pending:
+        process(*pending.popleft())
+
+    # what was skipped, once per kind
+    if T_base_imu is None and config.imu_rotation != "none":
+        warnings.warn(
+            "no IMU in the rig (or it has no extrinsics): the odometry's rotation prior is "
+            "constant velocity, less robust to fast turns; add the IMU to the rig",
+            DataQualityWarning,
+            stacklevel=2,
+        )
+    elif T_base_imu is not None and imu_mode() is None and config.imu_rotation != "none":
+        warnings.warn(
+            "the rig's IMU sent no samples: the odometry's rotation prior is constant velocity",
+            DataQualityWarning,
+            stacklevel=2,
+        )
+    for reason, items in skipped.items():
+        if items:
+            what = "had too few points" if reason == "too_few_points" else "went back in time"
+            warnings.warn(
+                f"{len(items)} of {n_scans} scans {what} and were skipped (first: scan "
+                f"{items[0].index}, stamp {items[0].stamp_ns} ns: {items[0].detail})",
+                DataQualityWarning,
+                stacklevel=2,
+            )
+    if gaps:
+        worst = max(gaps)
+        warnings.warn(
+            f"{len(gaps)} time jump(s) between scans were bridged by the IMU rotation and the "
+            f"constant-velocity motion (longest {worst[0]:.2f} s, before scan {worst[1]} at "
+            f"stamp {worst[2]} ns); check the recording for dropped messages",
+            DataQualityWarning,
+            stacklevel=2,
+        )
+    if imu.dropped:
+        warnings.warn(
+            f"{imu.dropped} IMU samples were not after the previous one and were dropped",
+            DataQualityWarning,
+            stacklevel=2,
+        )
+    if odometry is None or builder is None or not stamps:
+        msg = (
+            f"no scan could be registered ({n_scans} scans in the recording, all without "
+            "enough points); check the LiDAR topic and its driver"
+        )
+        raise MappingError(msg)
+    mode = imu_mode()
+    if mode is not None and registered_without_imu(imu_used, len(stamps)):
+        warnings.warn(
+            f"the IMU covered only {imu_used} of {len(stamps)} scans (gaps or lag); the others "
+            "used the constant-velocity rotation",
+            DataQualityWarning,
+            stacklevel=2,
+        )
+    keyframes = builder.finish()
+    up = up_from_trajectory_forces(force_state[0]) if imu_used else None
+    if up is not None:
+        R_level_odom = rotation_between(up, np.array([0.0, 0.0, 1.0]))
+    stats = OdometryStats(
+        scans=n_scans,
+        registered=len(stamps),
+        skipped_empty=len(skipped["too_few_points"]),
+        skipped_time=len(skipped["stamp_not_increasing"]),
+        imu_used=imu_used,
+        imu_samples=len(imu),
+        seconds=time.perf_counter() - started,
+    )
+    return LidarOdometryResult(
+        stamps_ns=np.asarray(stamps, dtype=np.int64),
+        T_odom_lidar=np.stack(poses),
+        R_level_odom=R_level_odom,
+        keyframes=keyframes,
+        config=resolved,
+        keyframe_config=resolved_kf,
+        stats=stats,
+        scan_indices=np.asarray(indices, dtype=np.int64),
+    )
+
+
+def registered_without_imu(imu_used: int, registered: int) -> bool:
+    """Whether enough scans went without the IMU to say so (more than 5% and the first two)."""
+    missing = registered - imu_used
+    return missing > max(2, math.ceil(0.05 * registered))

@@ -1,0 +1,266 @@
+"""The simulator's ray caster: first hits of rays with a scene's triangle meshes.
+
+Built once per :class:`~anomap.sim.scene.Scene` on Open3D's ``o3d.t.geometry.RaycastingScene``
+(Intel Embree, a BVH over all triangles, multi-threaded), so every sensor model renders with a
+real ray caster rather than a hand-made one. Each scene object is one Embree geometry; its
+geometry id maps back to the object's ``instance_id``.
+
+Precision. Embree works in float32: vertices and rays are rounded to ~6e-8 relative, and its
+hit distance carries about 1e-6 relative error (a few µm at 10 m). Two things keep that out of
+the results: the scene is shifted to its own centre before rounding (so float32 resolves
+~1e-7 of the scene's half-size, not of its distance from the map origin), and by default
+(``refine=True``) each hit distance is recomputed in float64 from the hit triangle's exact
+float64 plane, so ``point`` lies on the labelled triangle's plane to ~1e-12 m. Only *which*
+triangle is hit comes from float32: a ray within ~1e-6 m of a triangle edge may be given the
+neighbour, whose plane the refined point then lies on, still within ~1e-6 m of the mesh. With
+``refine=False`` ranges keep Embree's ~1e-6 relative error, far below any sensor's noise σ
+(≥ 1 mm here), so "within 3σ" truth checks hold either way.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from anomap.errors import InputError
+from anomap.sim.scene import Scene
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int32]
+BoolArray = NDArray[np.bool_]
+
+#: Rays per call into Open3D: bounds the float32 ray buffer (24 B/ray) and the result tensors
+#: (~36 B/ray) to ~60 MB, while staying large enough that the per-call overhead is < 1 %.
+DEFAULT_CHUNK_RAYS = 1 << 20
+
+
+@dataclass(frozen=True, slots=True)
+class Hits:
+    """First hits of N rays, float64, map frame.
+
+    range_m: (N,) distance along the unit ray to the hit, inf for a miss.
+    instance_id: (N,) int32, the hit object's ``instance_id``, 0 for a miss.
+    triangle_id: (N,) int32, index of the hit triangle in that object's ``triangles``, -1 for a
+        miss.
+    normal: (N, 3) unit normal of the hit triangle, turned to face the ray
+        (``normal · direction <= 0``), 0 for a miss.
+    point: (N, 3) ``origin + range_m * direction``, NaN for a miss.
+    """
+
+    range_m: FloatArray
+    instance_id: IntArray
+    triangle_id: IntArray
+    normal: FloatArray
+    point: FloatArray
+
+    @property
+    def hit(self) -> BoolArray:
+        """(N,) True where the ray hit something."""
+        out: BoolArray = self.instance_id > 0
+        return out
+
+    def __len__(self) -> int:
+        return int(self.range_m.shape[0])
+
+
+def _rays(a: ArrayLike, name: str) -> FloatArray:
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        msg = f"{name} must be (N, 3), got shape {arr.shape}"
+        raise InputError(msg)
+    return arr
+
+
+class SceneRaycaster:
+    """First-hit ray casting on one scene's meshes (Open3D RaycastingScene, Embree).
+
+    scene: the scene; objects with no triangles are skipped.
+    nthreads: Embree threads per cast (0: all cores).
+    chunk_rays: rays per Open3D call (bounds memory, see :data:`DEFAULT_CHUNK_RAYS`).
+    refine: recompute each hit distance in float64 from the hit triangle's plane (see the
+        module docstring); costs ~10 % of a cast (bench/bench_raycast.py).
+
+    The instance is immutable after construction and may be shared between sensor renders.
+    """
+
+    __slots__ = (
+        "_chunk",
+        "_geom_instance",
+        "_geom_offset",
+        "_nthreads",
+        "_o3d_scene",
+        "_offset",
+        "_plane_d",
+        "_plane_n",
+        "_refine",
+        "scene",
+    )
+
+    def __init__(
+        self,
+        scene: Scene,
+        *,
+        nthreads: int = 0,
+        chunk_rays: int = DEFAULT_CHUNK_RAYS,
+        refine: bool = True,
+    ) -> None:
+        import open3d as o3d
+
+        if chunk_rays <= 0:
+            msg = f"chunk_rays must be > 0, got {chunk_rays}"
+            raise InputError(msg)
+        self.scene = scene
+        self._nthreads = int(nthreads)
+        self._chunk = int(chunk_rays)
+        self._refine = bool(refine)
+        meshes = [o for o in scene.objects if len(o.triangles) > 0]
+        if meshes:
+            lo = np.min([o.vertices.min(axis=0) for o in meshes], axis=0)
+            hi = np.max([o.vertices.max(axis=0) for o in meshes], axis=0)
+            self._offset = 0.5 * (lo + hi)
+        else:
+            self._offset = np.zeros(3)
+        rc = o3d.t.geometry.RaycastingScene(nthreads=self._nthreads)
+        geom_instance: list[int] = []
+        geom_offset: list[int] = []
+        normals: list[FloatArray] = []
+        plane_d: list[FloatArray] = []
+        n_tri = 0
+        for obj in meshes:
+            v = np.asarray(obj.vertices, dtype=np.float64)
+            f = np.asarray(obj.triangles, dtype=np.int64)
+            if f.min() < 0 or f.max() >= len(v):
+                msg = f"object {obj.name!r}: triangle indices out of range of its vertices"
+                raise InputError(msg)
+            v32 = np.ascontiguousarray(v - self._offset, dtype=np.float32)
+            f32 = np.ascontiguousarray(f, dtype=np.uint32)
+            gid = rc.add_triangles(o3d.core.Tensor.from_numpy(v32), o3d.core.Tensor.from_numpy(f32))
+            if gid != len(geom_instance):
+                msg = "Open3D returned non-sequential geometry ids"  # relied on for the lookup
+                raise RuntimeError(msg)
+            geom_instance.append(obj.instance_id)
+            geom_offset.append(n_tri)
+            n_tri += len(f)
+            # float64 planes of every triangle (in the shifted frame): exact normals and the
+            # refinement of hit distances.
+            a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+            n = np.cross(b - a, c - a)
+            norm = np.linalg.norm(n, axis=1, keepdims=True)
+            n = np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
+            normals.append(n)
+            plane_d.append(np.einsum("ij,ij->i", n, a - self._offset))
+        self._o3d_scene = rc
+        self._geom_instance = np.asarray([0, *geom_instance], dtype=np.int32)
+        self._geom_offset = np.asarray(geom_offset, dtype=np.int64)
+        self._plane_n = np.concatenate(normals) if normals else np.zeros((0, 3))
+        self._plane_d = np.concatenate(plane_d) if plane_d else np.zeros(0)
+
+    def cast(self, origins: ArrayLike, directions: ArrayLike) -> Hits:
+        """First hits of the rays ``origins + t · directions``, t > 0.
+
+        origins: (N, 3), or (3,) for one origin shared by all rays (a camera; cheaper), map
+            frame, m.
+        directions: (N, 3); need not be unit: they are normalised in float64 and ``range_m``
+            is in metres. A zero direction is a miss.
+        Returns :class:`Hits` (float64).
+        """
+        d = _rays(directions, "directions")
+        o = np.asarray(origins, dtype=np.float64)
+        if o.shape != (3,):
+            o = _rays(o, "origins")
+            if o.shape != d.shape:
+                msg = f"origins {o.shape} and directions {d.shape} must have the same shape"
+                raise InputError(msg)
+        n = d.shape[0]
+        norm = np.sqrt(np.einsum("ij,ij->i", d, d))
+        good = norm > 0
+        d_unit = d / np.where(good, norm, 1.0)[:, None]
+        range_m = np.full(n, np.inf)
+        instance_id = np.zeros(n, dtype=np.int32)
+        triangle_id = np.full(n, -1, dtype=np.int32)
+        normal = np.zeros((n, 3))
+        for start in range(0, n, self._chunk):
+            sl = slice(start, min(start + self._chunk, n))
+            o_chunk = o if o.ndim == 1 else o[sl]
+            out = (range_m[sl], instance_id[sl], triangle_id[sl], normal[sl])
+            self._cast_chunk(o_chunk, d_unit[sl], *out)
+        if not good.all():
+            instance_id[~good] = 0
+            triangle_id[~good] = -1
+            range_m[~good] = np.inf
+            normal[~good] = 0.0
+        with np.errstate(invalid="ignore"):
+            point = o + d_unit * range_m[:, None]
+        point[instance_id == 0] = np.nan
+        return Hits(range_m, instance_id, triangle_id, normal, point)
+
+    def _cast_chunk(
+        self,
+        o: FloatArray,
+        d: FloatArray,
+        range_out: FloatArray,
+        inst_out: IntArray,
+        tri_out: IntArray,
+        normal_out: FloatArray,
+    ) -> None:
+        """Cast rays from ``o`` (3,) or (m, 3) along unit ``d`` (m, 3) into the outputs."""
+        import open3d as o3d
+
+        m = d.shape[0]
+        o_local = o - self._offset
+        rays = np.empty((m, 6), dtype=np.float32)
+        rays[:, :3] = o_local
+        rays[:, 3:] = d
+        ans = self._o3d_scene.cast_rays(o3d.core.Tensor.from_numpy(rays), nthreads=self._nthreads)
+        gid = ans["geometry_ids"].numpy()
+        t_o3d = ans["t_hit"].numpy()
+        prim = ans["primitive_ids"].numpy()
+        hit = gid != o3d.t.geometry.RaycastingScene.INVALID_ID
+        # A closed room hits everywhere: skip the index gathers then.
+        idx: slice | NDArray[np.intp] = slice(None) if hit.all() else np.flatnonzero(hit)
+        g = gid[idx].astype(np.int64)
+        if g.size == 0:
+            return
+        tri = self._geom_offset[g] + prim[idx]
+        nrm = self._plane_n[tri]
+        d_hit = d[idx]
+        cos = np.einsum("ij,ij->i", nrm, d_hit)
+        t = t_o3d[idx].astype(np.float64)
+        if self._refine:
+            # Exact float64 distance to the hit triangle's plane. With one origin, n·o is
+            # computed once per triangle instead of once per ray.
+            if o_local.ndim == 1:
+                num = (self._plane_d - np.einsum("ij,j->i", self._plane_n, o_local))[tri]
+            else:
+                num = self._plane_d[tri] - np.einsum("ij,ij->i", nrm, o_local[idx])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t_ref = num / cos
+            # A ray grazing the plane (|cos| tiny) keeps Embree's distance, which is better
+            # conditioned there.
+            ok = (np.abs(cos) > 1e-6) & (t_ref > 0) & np.isfinite(t_ref)
+            t = np.where(ok, t_ref, t)
+        range_out[idx] = t
+        inst_out[idx] = self._geom_instance[g + 1]
+        tri_out[idx] = prim[idx]
+        # Facing the ray: a surface seen from its back (an open mesh, a room box not flipped)
+        # shades like its front.
+        normal_out[idx] = np.where((cos > 0)[:, None], -nrm, nrm)
+
+    def visible(
+        self, origins: ArrayLike, targets: ArrayLike, *, tolerance_m: float = 1e-3
+    ) -> BoolArray:
+        """(N,) True where the segment from ``origins`` (N, 3)/(3,) to ``targets`` (N, 3) is
+        free. Either end may lie on a surface (a sound source on a wall, a reflection point):
+        the first and last ``tolerance_m`` of the segment are not tested, so an end point does
+        not occlude itself (the cast starts ``tolerance_m`` along the segment)."""
+        t = _rays(targets, "targets")
+        o = np.asarray(origins, dtype=np.float64)
+        o = np.broadcast_to(o, t.shape) if o.shape == (3,) else _rays(o, "origins")
+        delta = t - o
+        dist = np.sqrt(np.einsum("ij,ij->i", delta, delta))
+        unit = delta / np.where(dist > 0, dist, 1.0)[:, None]
+        hits = self.cast(o + unit * tolerance_m, unit)
+        out: BoolArray = (hits.range_m >= dist - 2.0 * tolerance_m) | (dist <= 2.0 * tolerance_m)
+        return out

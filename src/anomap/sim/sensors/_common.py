@@ -1,0 +1,95 @@
+"""Helpers every sensor model shares: bounded Gaussian noise and casting a camera's pixels."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from anomap.core.camera import CameraModel
+from anomap.errors import InputError
+from anomap.sim.raycast import Hits, SceneRaycaster
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+
+def truncated_normal(
+    rng: np.random.Generator, shape: int | tuple[int, ...], clip_sigma: float
+) -> FloatArray:
+    """Standard normal samples, redrawn until all lie within ``±clip_sigma`` (inf: plain).
+
+    A datasheet accuracy is a bound on what a sensor reports; drawing the noise from a
+    Gaussian truncated at ``clip_sigma`` makes "every return within 3σ of its surface" a hard
+    property that truth tests can check point by point, instead of failing for the 0.27 % of
+    a plain Gaussian's samples beyond 3σ. Deterministic for a given generator state.
+    """
+    x = rng.standard_normal(shape)
+    if not math.isfinite(clip_sigma):
+        return x
+    if clip_sigma <= 0:
+        msg = f"clip_sigma must be > 0, got {clip_sigma}"
+        raise InputError(msg)
+    flat = x.reshape(-1)
+    bad = np.flatnonzero(np.abs(flat) > clip_sigma)
+    while bad.size:
+        flat[bad] = rng.standard_normal(bad.size)
+        bad = bad[np.abs(flat[bad]) > clip_sigma]
+    return x
+
+
+def as_T(T: ArrayLike, name: str = "T_map_sensor") -> FloatArray:
+    """A (4, 4) float64 transform, checked."""
+    arr = np.asarray(T, dtype=np.float64)
+    if arr.shape != (4, 4) or not np.all(np.isfinite(arr)):
+        msg = f"{name} must be a finite (4, 4) transform, got shape {arr.shape}"
+        raise InputError(msg)
+    return arr
+
+
+def rotate(R: FloatArray, v: FloatArray) -> FloatArray:
+    """``v @ R.T`` for v (N, 3): each row rotated by R (3, 3). By einsum: numpy sends the
+    skinny product to BLAS, whose spinning threads make it ~10x slower on a busy machine."""
+    out: FloatArray = np.einsum("ij,kj->ik", v, R)
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class CameraView:
+    """One ray per pixel centre of a camera, cast into the scene.
+
+    rays_cam: (H*W, 3) unit rays in the optical frame, row-major (NaN where the model has no
+        ray); valid: (H*W,) where the camera model gives a ray; hits: the first hits (map
+        frame; a pixel without a ray is a miss); dirs_map: (H*W, 3) the rays in the map frame
+        (0 where there is none); origin: (3,) camera centre in the map.
+    """
+
+    rays_cam: FloatArray
+    dirs_map: FloatArray
+    valid: BoolArray
+    hits: Hits
+    origin: FloatArray
+    height: int
+    width: int
+
+
+def pixel_rays(camera: CameraModel) -> tuple[FloatArray, BoolArray]:
+    """Unit rays (H*W, 3) through every pixel centre (OpenCV: integer coordinates), row-major,
+    in the optical frame, and which pixels have one."""
+    u, v = np.meshgrid(np.arange(camera.width, dtype=np.float64), np.arange(camera.height))
+    uv = np.stack([u.reshape(-1), v.reshape(-1)], axis=1)
+    rays, valid = camera.unproject(uv)
+    return rays, valid
+
+
+def cast_camera(raycaster: SceneRaycaster, camera: CameraModel, T_map_cam: ArrayLike) -> CameraView:
+    """Cast every pixel of ``camera`` at pose ``T_map_cam`` (4, 4)."""
+    T = as_T(T_map_cam, "T_map_cam")
+    rays, valid = pixel_rays(camera)
+    ok = valid & np.all(np.isfinite(rays), axis=1)
+    # einsum, not @: see rotate().
+    dirs = rotate(T[:3, :3], np.where(ok[:, None], rays, 0.0))
+    hits = raycaster.cast(T[:3, 3], dirs)
+    return CameraView(rays, dirs, ok, hits, T[:3, 3].copy(), camera.height, camera.width)

@@ -1,0 +1,147 @@
+"""Colour camera lit by the robot's own lamp: shading, auto-exposure, sensor noise, gamma.
+
+In a plenum, a garage soffit or a furnace pit the only light is the platform's lamp, mounted
+at the camera. The irradiance of a surface point at range r with incidence cosine cos θ is
+``lamp_rgb · cos θ / r²`` (a point source's inverse-square law), plus a small ``ambient``
+term so surfaces seen edge-on are not pitch black; the linear signal is
+``reflectance × irradiance × gain``. Auto-exposure picks the gain that puts a percentile of the
+frame's luminance at a target level, as camera AE loops do. Noise is photon shot noise
+(Gaussian approximation of Poisson, σ² = signal · full-well⁻¹ in full-scale units) plus read
+noise, then the sRGB-like gamma and 8-bit quantisation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from anomap.core.camera import CameraModel, PinholeCamera
+from anomap.errors import InputError
+from anomap.sim import surface
+from anomap.sim.raycast import SceneRaycaster
+from anomap.sim.scene import Scene
+from anomap.sim.sensors._common import cast_camera
+
+FloatArray = NDArray[np.float64]
+
+#: Rec. 709 luminance weights (for auto-exposure).
+_LUMA = np.array([0.2126, 0.7152, 0.0722])
+
+
+@dataclass(frozen=True, slots=True)
+class RgbModel:
+    """A colour camera with an onboard lamp.
+
+    width, height, hfov_deg, vfov_deg: the default pinhole (``camera()``).
+    auto_exposure: gain from ``ae_percentile`` of the luminance → ``ae_target`` (0..1 linear);
+        otherwise ``gain`` (linear full-scale units per unit reflected irradiance).
+    ambient: irradiance added everywhere (units of ``scene.lamp_rgb`` at 1 m; 0.002 equals the
+        lamp at 22 m: a dark site).
+    full_well_e: electrons at full scale (shot noise); read_noise_e: electrons rms.
+    gamma: output encoding ``v = linear^(1/gamma)``.
+    """
+
+    name: str
+    width: int = 1920
+    height: int = 1080
+    hfov_deg: float = 70.0
+    vfov_deg: float = 43.0
+    auto_exposure: bool = True
+    ae_percentile: float = 95.0
+    ae_target: float = 0.7
+    gain: float = 1.0
+    max_gain: float = 1e4
+    ambient: float = 0.002
+    full_well_e: float = 6000.0
+    read_noise_e: float = 3.0
+    gamma: float = 2.2
+    frame_rate_hz: float = 30.0
+
+    def __post_init__(self) -> None:
+        if not 0 < self.ae_percentile <= 100 or not 0 < self.ae_target <= 1:
+            msg = f"rgb {self.name!r}: ae_percentile must be in (0, 100], ae_target in (0, 1]"
+            raise InputError(msg)
+
+    def camera(self) -> PinholeCamera:
+        """The ideal pinhole of this model's resolution and field of view."""
+        return PinholeCamera.from_fov(
+            self.width, self.height, hfov_deg=self.hfov_deg, vfov_deg=self.vfov_deg
+        )
+
+
+#: The L515's colour camera (datasheet: 1920 × 1080, 70° × 43°, 30 Hz; seed 000 Table 1).
+#: Full well and read noise are typical of a 1.4 µm CMOS pixel (assumption: ~6000 e⁻, 3 e⁻).
+L515_RGB = RgbModel("Intel RealSense L515 RGB")
+#: FLIR Blackfly S 3.2 MP with the 2.7 mm-class wide lens's central crop is seed 003's SLAM
+#: camera; the inspection camera there is 50.8° × 38.6° (seed 003 Table 1), here at 2048 × 1536.
+BLACKFLY_INSPECTION = RgbModel(
+    "FLIR Blackfly S inspection",
+    width=2048,
+    height=1536,
+    hfov_deg=50.8,
+    vfov_deg=38.6,
+    full_well_e=10500.0,
+    read_noise_e=2.5,
+)
+
+
+@dataclass(frozen=True, slots=True)
+class RgbImage:
+    """One colour frame and its truth.
+
+    rgb: (H, W, 3) uint8, rgb8 order. instance_id: (H, W) int32 (0: nothing hit).
+    reflectance: (H, W, 3) float32 true diffuse reflectance 0..1 (albedo × texture × patch
+        colours; NaN where nothing is hit). gain: the exposure gain used.
+    """
+
+    rgb: NDArray[np.uint8]
+    instance_id: NDArray[np.int32]
+    reflectance: NDArray[np.float32]
+    gain: float
+
+
+def render_rgb(
+    raycaster: SceneRaycaster,
+    scene: Scene,
+    camera: CameraModel,
+    T_map_cam: ArrayLike,
+    model: RgbModel,
+    rng: np.random.Generator,
+) -> RgbImage:
+    """One frame of ``model`` through ``camera`` (e.g. ``model.camera()``) at ``T_map_cam``,
+    lit by ``scene.lamp_rgb`` at the camera centre. rng: shot and read noise."""
+    view = cast_camera(raycaster, camera, T_map_cam)
+    hits = view.hits
+    n = hits.range_m.size
+    hit = hits.hit
+    idx = np.flatnonzero(hit)
+    refl = np.full((n, 3), np.nan)
+    refl[idx] = surface.surface_rgb(scene, hits.instance_id[idx], hits.point[idx], hits.normal[idx])
+    cos_inc = np.abs(np.einsum("ij,ij->i", hits.normal[idx], view.dirs_map[idx]))
+    r = hits.range_m[idx]
+    irradiance = np.asarray(scene.lamp_rgb)[None, :] * (cos_inc / np.maximum(r * r, 1e-6))[:, None]
+    radiance = np.zeros((n, 3))
+    radiance[idx] = refl[idx] * (irradiance + model.ambient)
+    if model.auto_exposure:
+        luma = np.einsum("ij,j->i", radiance, _LUMA)
+        level = float(np.percentile(luma, model.ae_percentile)) if n else 0.0
+        gain = min(model.ae_target / level, model.max_gain) if level > 0 else model.max_gain
+    else:
+        gain = model.gain
+    signal = np.clip(radiance * gain, 0.0, None)
+    # Shot noise (variance = signal / full well, in full-scale units) and read noise.
+    sigma = np.sqrt(signal / model.full_well_e + (model.read_noise_e / model.full_well_e) ** 2)
+    noisy = np.clip(signal + sigma * rng.standard_normal((n, 3)), 0.0, 1.0)
+    # Gamma through a 16-bit lookup table: a power per channel of a 1080p frame costs more
+    # than the rest of the shading, and 16 bits of linear signal round to the same 8-bit codes.
+    lut = np.rint(255.0 * np.linspace(0.0, 1.0, 65536) ** (1.0 / model.gamma)).astype(np.uint8)
+    encoded = lut[np.rint(noisy * 65535.0).astype(np.intp)]
+    shape = (view.height, view.width)
+    return RgbImage(
+        rgb=encoded.reshape((*shape, 3)),
+        instance_id=hits.instance_id.reshape(shape),
+        reflectance=refl.astype(np.float32).reshape((*shape, 3)),
+        gain=float(gain),
+    )

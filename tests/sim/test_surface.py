@@ -1,0 +1,138 @@
+"""Surface evaluation: per-object lookups, patch shapes and profiles, textures, colours."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from anomap.sim import geometry, surface
+from anomap.sim.scene import Material, Scene, SceneObject, SurfacePatch
+
+WALL = 5  # the x = 0 plane, seen from +x
+
+
+def _scene(patches: tuple[SurfacePatch, ...] = (), texture: str = "none") -> Scene:
+    wall_v, wall_f = geometry.quad((0.0, -2.0, 0.0), (0.0, 4.0, 0.0), (0.0, 0.0, 3.0))
+    box_v, box_f = geometry.box((2.0, 0.0, 0.5), (0.5, 0.5, 0.5))
+    return Scene(
+        "surf",
+        (
+            SceneObject(
+                WALL,
+                "wall",
+                "wall",
+                wall_v,
+                wall_f,
+                Material(
+                    "w",
+                    (0.5, 0.4, 0.3),
+                    texture=texture,  # type: ignore[arg-type]
+                    emissivity=0.9,
+                    lidar_reflectivity=0.3,
+                    depth_dropout=0.1,
+                ),
+                20.0,
+            ),
+            SceneObject(9, "box", "box", box_v, box_f, Material("b", emissivity=0.5), 30.0),
+        ),
+        patches=patches,
+    )
+
+
+def _wall_points(y: np.ndarray, z: np.ndarray) -> np.ndarray:
+    return np.stack([np.zeros_like(y), y, z], axis=1)
+
+
+def test_per_object_lookups_and_misses() -> None:
+    s = _scene()
+    ids = np.array([5, 9, 0, 4, 5])
+    np.testing.assert_array_equal(surface.emissivity(s, ids)[[0, 1, 4]], [0.9, 0.5, 0.9])
+    assert np.isnan(surface.emissivity(s, ids)[2:4]).all()
+    np.testing.assert_array_equal(surface.lidar_reflectivity(s, ids)[:2], [0.3, 0.5])
+    np.testing.assert_array_equal(surface.depth_dropout(s, ids)[:2], [0.1, 0.0])
+    np.testing.assert_array_equal(surface.object_temperature_c(s, ids)[:2], [20.0, 30.0])
+
+
+def test_disk_patch_uniform_and_gaussian() -> None:
+    uni = SurfacePatch(WALL, "disk", center=(0.0, 0.0, 1.0), radius_m=0.2, delta_t_c=10.0)
+    gau = SurfacePatch(
+        WALL, "disk", center=(0.0, 0.0, 1.0), radius_m=0.2, delta_t_c=10.0, profile="gaussian"
+    )
+    p = _wall_points(np.array([0.0, 0.19, 0.21, 0.1]), np.full(4, 1.0))
+    np.testing.assert_array_equal(surface.patch_weight(uni, p), [1, 1, 0, 1])
+    np.testing.assert_allclose(
+        surface.patch_weight(gau, p), np.exp(-0.5 * (np.array([0, 0.19, 0.21, 0.1]) / 0.1) ** 2)
+    )
+    s = _scene((uni,))
+    t = surface.surface_temperature_c(s, np.full(4, WALL), p)
+    np.testing.assert_array_equal(t, [30.0, 30.0, 20.0, 30.0])
+    # patches apply only to their own object
+    np.testing.assert_array_equal(surface.surface_temperature_c(s, np.full(4, 9), p), 30.0)
+    assert surface.in_patch(s, np.full(4, WALL), p).tolist() == [True, True, False, True]
+
+
+def test_polygon_patch_inside_soft_edge_and_plane_tolerance() -> None:
+    # An L-shaped (non-convex) polygon on the wall.
+    poly = ((0, 0, 0), (0, 1, 0), (0, 1, 0.5), (0, 0.5, 0.5), (0, 0.5, 1), (0, 0, 1))
+    hard = SurfacePatch(WALL, "polygon", polygon=poly, delta_t_c=4.0)
+    soft = SurfacePatch(WALL, "polygon", polygon=poly, delta_t_c=4.0, edge_m=0.1)
+    p = np.array(
+        [
+            [0, 0.25, 0.25],
+            [0, 0.75, 0.75],
+            [0, 0.75, 0.25],
+            [0, 0.5, 0.75],
+            [0.05, 0.25, 0.25],
+            [0, 1.02, 0.25],
+        ],
+        dtype=float,
+    )
+    np.testing.assert_array_equal(surface.patch_weight(hard, p), [1, 0, 1, 1, 0, 0])
+    w = surface.patch_weight(soft, p)
+    assert w[3] == pytest.approx(0.5)  # on the outline: half weight
+    assert w[5] == pytest.approx(0.3)  # 2 cm outside a 10 cm ramp
+    assert w[0] == 1.0 and w[1] == 0.0
+
+
+def test_polyline_patch() -> None:
+    crack = SurfacePatch(
+        WALL,
+        "polyline",
+        polygon=((0, -1, 1), (0, 0, 1), (0, 0, 2)),
+        width_m=0.01,
+        rgb=(0.0, 0.0, 0.0),
+    )
+    p = _wall_points(np.array([-0.5, -0.5, 0.003, 0.2]), np.array([1.004, 1.006, 1.5, 1.5]))
+    np.testing.assert_array_equal(surface.patch_weight(crack, p), [1, 0, 1, 0])
+    s = _scene((crack,))
+    rgb = surface.surface_rgb(s, np.full(4, WALL), p, np.tile([1.0, 0, 0], (4, 1)))
+    np.testing.assert_array_equal(rgb[[0, 2]], 0.0)
+    np.testing.assert_allclose(rgb[[1, 3]], [[0.5, 0.4, 0.3]] * 2)
+
+
+@pytest.mark.parametrize(
+    "texture", ["concrete", "metal", "painted", "brick", "tile", "checker", "screen"]
+)
+def test_textures_are_deterministic_bounded_and_vary(texture: str) -> None:
+    s = _scene(texture=texture)
+    rng = np.random.default_rng(0)
+    p = _wall_points(rng.uniform(-2, 2, 4000), rng.uniform(0, 3, 4000))
+    n = np.tile([1.0, 0.0, 0.0], (4000, 1))
+    ids = np.full(4000, WALL)
+    f = surface.texture_factor(s, ids, p, n)
+    np.testing.assert_array_equal(f, surface.texture_factor(s, ids, p.copy(), n))
+    # the same surface seen from its back shows the same pattern
+    np.testing.assert_array_equal(f, surface.texture_factor(s, ids, p, -n))
+    c = 0.15
+    assert f.min() >= 1 - 2 * c - 1e-12 and f.max() <= 1 + c + 1e-12
+    assert f.std() > 0.01
+    rgb = surface.surface_rgb(s, ids, p, n)
+    np.testing.assert_allclose(rgb, np.clip(np.array([0.5, 0.4, 0.3]) * f[:, None], 0, 1))
+
+
+def test_no_texture_is_the_albedo_and_misses_are_nan() -> None:
+    s = _scene()
+    p = _wall_points(np.array([0.3, 0.0]), np.array([1.0, 0.0]))
+    rgb = surface.surface_rgb(s, np.array([WALL, 0]), p, np.tile([1.0, 0, 0], (2, 1)))
+    np.testing.assert_array_equal(rgb[0], [0.5, 0.4, 0.3])
+    assert np.isnan(rgb[1]).all()
