@@ -98,8 +98,13 @@ def test_scans_without_points_are_skipped_with_a_warning(stream: Stream) -> None
         else r
         for r in stream
     ]
-    with pytest.warns(DataQualityWarning, match=r"2 of 30 scans had too few points.*scan 10"):
+    with pytest.warns(DataQualityWarning) as caught:
         result = odometry(records)
+    messages = [str(w.message) for w in caught]
+    assert any(
+        "2 of 30 scans had too few points and were skipped (first: scan 10" in m for m in messages
+    )
+    assert any("time jump" in m for m in messages)  # the sweeps missing between 9 and 12
     assert result.stats.skipped_empty == 2
     assert len(result.stamps_ns) == len(scans) - 2
     assert ate_m(result) < 0.03
@@ -165,3 +170,9 @@ def test_a_jump_in_the_data_stops_the_odometry(stream: Stream) -> None:
     ]
     with pytest.raises(MappingError, match=r"odometry lost at scan 2\d \(stamp \d+ ns\)"):
         odometry(records)
+
+
+def test_floor_and_ceiling_filter_for_registration(stream: Stream) -> None:
+    # seed 001: registration on the walls only, between 0.3 m below and 1.5 m above the sensor
+    result = odometry(stream, z_limits_m=(-0.3, 1.5))
+    assert ate_m(result) < 0.05

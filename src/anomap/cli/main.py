@@ -14,6 +14,7 @@ from anomap.cli import align as align_cmd
 from anomap.cli import demo as demo_cmd
 from anomap.cli import info as info_cmd
 from anomap.cli import map as map_cmd
+from anomap.cli import repeat as repeat_cmd
 from anomap.cli import rig as rig_cmd
 from anomap.cli import sim as sim_cmd
 from anomap.cli.common import STATE, print_error, print_warning
@@ -31,6 +32,7 @@ app.command("align")(align_cmd.align)
 app.command("demo")(demo_cmd.demo)
 app.command("sim")(sim_cmd.sim)
 app.command("map")(map_cmd.map_)
+app.command("repeat")(repeat_cmd.repeat)
 app.add_typer(rig_cmd.app, name="rig")
 
 

@@ -89,7 +89,8 @@ def map_(
             raise InputError(msg)
         data = dict(loaded or {})
         source = str(config)
-    data["poses"] = poses
+    if poses != "auto" or "poses" not in data:
+        data["poses"] = poses  # an explicit --poses wins over the file's
     job = load_model(MapJobConfig, data, source=source, error=InputError)
     stages = _StageProgress()
     try:

@@ -39,9 +39,10 @@ class LidarOdometryConfig(_Stage):
     """KISS-ICP local-map voxel. None: the site's scale, the 95th percentile range of the first
     scan / ``voxel_range_divisor``, clipped to [0.1, 1.0] m. KISS-ICP's own rule (max_range /
     100) gives 1 m for a 100 m sensor, which lets scans slide along the walls of a small room."""
-    voxel_range_divisor: PositiveFloat = 30.0
-    """Range / voxel when ``voxel_size_m`` is None: 0.2 m in a 10 x 7 m room (6 m p95 range),
-    KISS-ICP's 1 m from 30 m on (measured on the sample room, docs/mapping.md)."""
+    voxel_range_divisor: PositiveFloat = 35.0
+    """Range / voxel when ``voxel_size_m`` is None: 0.19 m in the 10 x 7 m sample room (6.7 m
+    p95 range), 0.24 m in the simulated machine room, KISS-ICP's 1 m from 35 m on. Measured
+    (docs/mapping.md): 0.15-0.2 m voxels drift least indoors; above 0.3 m scans slide."""
     max_range_m: PositiveFloat | None = None
     """Farther returns are dropped and the local map keeps this radius. None: 1.5 x the 99th
     percentile range of the first scan. KISS-ICP's adaptive threshold grows with it (a rotation
@@ -77,6 +78,10 @@ class LidarOdometryConfig(_Stage):
     max_imu_disagreement_deg: PositiveFloat = 5.0
     """With an IMU: a registration whose rotation between sweeps differs from the IMU's by more
     than this is a lost track (a gyro integrates 0.1 s to ~0.01 deg)."""
+    min_scan_overlap: Fraction = 0.5
+    """Least fraction of a registered sweep's points in voxels earlier sweeps hit; below it the
+    sweep matched the wrong place and the run stops (sweeps land 95-100% on the map in the
+    simulated machine room; entering a new room through a door, still more than half)."""
     min_points: Annotated[int, Field(ge=10)] = 100
     """A scan with fewer returns after range filtering is skipped, with a warning."""
     max_time_jump_s: PositiveFloat = 1.0
@@ -93,19 +98,22 @@ class RgbdOdometryConfig(_Stage):
     LiDAR, such as the plenum seed's (000) RealSense L515."""
 
     method: Literal["hybrid", "intensity", "point_to_plane"] = "hybrid"
-    """Open3D's loss: ``hybrid`` (photometric + geometric, Park et al. 2017), ``intensity``
-    (Steinbruecker et al. 2011) or ``point_to_plane`` (depth only). Frames without a colour image
-    in sync fall back to ``point_to_plane``."""
+    """``hybrid``: Open3D's ``compute_rgbd_odometry`` with the photometric + geometric Jacobian
+    (Park et al. 2017); ``intensity``: its colour term alone (Steinbruecker et al. 2011);
+    ``point_to_plane``: the depth alone (tensor ``rgbd_odometry_multi_scale``), also used
+    without a colour camera. With colour, only the depth frames with a colour image in sync are
+    registered; the map interpolates the others."""
     depth_min_m: NonNegativeFloat = 0.25
     """L515 minimum range."""
     depth_max_m: PositiveFloat = 4.0
     """Farther depth is dropped (Open3D default; the L515's error grows past a few m)."""
-    depth_diff_max_m: PositiveFloat = 0.07
-    """Open3D's default depth-consistency threshold between frames."""
-    iterations: tuple[int, ...] = (10, 5, 3)
-    """Pyramid iterations, coarse to fine (Open3D's default)."""
+    depth_diff_max_m: PositiveFloat = 0.03
+    """Open3D's default depth-consistency threshold between frames (OdometryOption)."""
+    iterations: tuple[int, ...] = (20, 10, 5)
+    """Pyramid iterations, coarse to fine (Open3D's OdometryOption default)."""
     min_fitness: Fraction = 0.3
-    """Least fraction of pixels with a correspondence; below it the odometry is lost."""
+    """Least fraction of the depth pixels with a correspondence (``point_to_plane``, which
+    reports it); below it the odometry is lost. The colour methods stop where Open3D fails."""
     voxel_size_m: PositiveFloat = 0.05
     """Keyframe submaps are made at half this voxel; keyframe distance 2.5 voxels."""
     max_sync_s: PositiveFloat = 0.02
@@ -184,7 +192,8 @@ class LoopClosureConfig(_Stage):
     max_correction_m: PositiveFloat = 2.0
     """Largest change from the odometry's relative pose a distance candidate may bring."""
     rounds: Annotated[int, Field(ge=1, le=5)] = 2
-    """Search + optimise rounds: the second finds revisits the first round's drift hid."""
+    """Search + optimise rounds, at most: the second finds revisits the first round's drift hid,
+    and runs only when the first moved a keyframe by a quarter of ``search_radius_m``."""
 
 
 class PoseGraphConfig(_Stage):

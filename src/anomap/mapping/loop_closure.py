@@ -310,7 +310,8 @@ def verify_candidate(
 ) -> LoopClosure | None:
     """The closure if ICP from the candidate's guess passes the checks of the module doc."""
     d = float(config.max_correspondence_m or 0.3)
-    factors = (8.0, 4.0, 2.0, 1.0) if candidate.source == "scan_context" else (4.0, 2.0, 1.0)
+    # distance candidates start near (drift is small); Scan Context ones only know the yaw
+    factors = (8.0, 4.0, 2.0, 1.0) if candidate.source == "scan_context" else (2.0, 1.0)
     T, fitness, rmse = register_icp(
         source,
         target,

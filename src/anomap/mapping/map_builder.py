@@ -10,9 +10,9 @@ returns in its voxel, with
 - ``intensity``: the mean return intensity, when the scans have one (float32),
 - ``normals``: Open3D's PCA normals, turned towards the mean sensor position that saw the voxel.
 
-Memory is bounded by the map, not the recording: each sweep is reduced to its voxels at once and
-added to the map's sorted voxels in place; voxels the map does not have yet are inserted in
-batches.
+Memory is bounded by the map, not the recording: each sweep is reduced to its voxels at once;
+every few sweeps they are summed together and added to the map's sorted voxels in place, the
+voxels the map does not have yet inserted in key order.
 """
 
 from __future__ import annotations
@@ -31,8 +31,8 @@ FloatArray = NDArray[np.float64]
 _KEY_BITS = 21
 _KEY_OFFSET = 1 << (_KEY_BITS - 1)
 _KEY_MASK = (1 << _KEY_BITS) - 1
-#: New voxels held back (summed per sweep) before they are inserted into the map at once.
-_MERGE_SIZE = 300_000
+#: Sweeps reduced on their own, then merged into the map together (one sort for all).
+_MERGE_EVERY = 32
 
 
 # --------------------------------------------------------------------------------------------
@@ -150,7 +150,6 @@ class VoxelMap:
         self.voxel_m = voxel_m
         self._map: _Chunk | None = None
         self._pending: list[_Chunk] = []
-        self._pending_size = 0
         self.has_intensity = False
         self.sweeps = 0
 
@@ -173,41 +172,34 @@ class VoxelMap:
             sums[:, 3] = np.bincount(inverse, weights=intensity, minlength=m)
         sums[:, 4:7] = origin[None, :] * counts[:, None]
         sums[:, 7] = counts
-        chunk = _Chunk(unique, sums, np.ones(m, dtype=np.int64))
+        self._pending.append(_Chunk(unique, sums, np.ones(m, dtype=np.int64)))
         self.sweeps += 1
-        # ... added in place where the map has the voxel, held back where it has not
-        if self._map is not None:
-            mk = self._map.keys
-            at = np.minimum(np.searchsorted(mk, chunk.keys), mk.shape[0] - 1)
-            found = mk[at] == chunk.keys
-            self._map.sums[at[found]] += chunk.sums[found]
-            self._map.scans[at[found]] += 1
-            if bool(found.all()):
-                return
-            new = ~found
-            chunk = _Chunk(chunk.keys[new], chunk.sums[new], chunk.scans[new])
-        self._pending.append(chunk)
-        self._pending_size += chunk.keys.shape[0]
-        if self._pending_size >= _MERGE_SIZE:
+        if len(self._pending) >= _MERGE_EVERY:
             self._merge()
 
     def _merge(self) -> None:
         if not self._pending:
             return
-        # voxels new to the map, summed over the sweeps that saw them, inserted in key order
+        # ... the pending sweeps summed per voxel (one sort for all of them) ...
         chunk = _reduce(self._pending)
         self._pending = []
-        self._pending_size = 0
         if self._map is None:
             self._map = chunk
             return
+        # ... added in place where the map has the voxel, inserted in key order where not
         m = self._map
-        at = np.searchsorted(m.keys, chunk.keys)
-        self._map = _Chunk(
-            np.insert(m.keys, at, chunk.keys),
-            np.insert(m.sums, at, chunk.sums, axis=0),
-            np.insert(m.scans, at, chunk.scans),
-        )
+        at = np.minimum(np.searchsorted(m.keys, chunk.keys), m.keys.shape[0] - 1)
+        found = m.keys[at] == chunk.keys
+        m.sums[at[found]] += chunk.sums[found]
+        m.scans[at[found]] += chunk.scans[found]
+        new = ~found
+        if bool(new.any()):
+            where = np.searchsorted(m.keys, chunk.keys[new])
+            self._map = _Chunk(
+                np.insert(m.keys, where, chunk.keys[new]),
+                np.insert(m.sums, where, chunk.sums[new], axis=0),
+                np.insert(m.scans, where, chunk.scans[new]),
+            )
 
     def __len__(self) -> int:
         self._merge()

@@ -108,6 +108,38 @@ def motion_rates(delta: FloatArray, dt_s: float) -> tuple[float, float]:
     return float(np.linalg.norm(delta[:3, 3])) / dt, float(rotation_angle_deg(delta[:3, :3])) / dt
 
 
+class Occupancy:
+    """The voxels (of ``voxel_m``) that the registered sweeps have hit, as sorted int64 keys: a
+    cheap check of how much of a new sweep lands on the map after registration."""
+
+    def __init__(self, voxel_m: float) -> None:
+        self.voxel_m = voxel_m
+        self._keys = np.zeros(0, dtype=np.int64)
+
+    def __len__(self) -> int:
+        return int(self._keys.shape[0])
+
+    def fraction(self, points: FloatArray) -> float:
+        """Fraction of ``points: (N, 3)`` (odom frame) in an occupied voxel."""
+        from anomap.mapping.map_builder import voxel_keys
+
+        if points.shape[0] == 0 or self._keys.shape[0] == 0:
+            return 0.0
+        keys = voxel_keys(points, self.voxel_m)
+        at = np.minimum(np.searchsorted(self._keys, keys), self._keys.shape[0] - 1)
+        return float(np.mean(self._keys[at] == keys))
+
+    def add(self, points: FloatArray) -> None:
+        """Mark the voxels of ``points: (N, 3)`` (odom frame)."""
+        from anomap.mapping.map_builder import voxel_keys
+
+        keys = np.unique(voxel_keys(points, self.voxel_m))
+        at = np.minimum(np.searchsorted(self._keys, keys), max(self._keys.shape[0] - 1, 0))
+        new = keys if self._keys.shape[0] == 0 else keys[self._keys[at] != keys]
+        if new.shape[0]:
+            self._keys = np.insert(self._keys, np.searchsorted(self._keys, new), new)
+
+
 # --------------------------------------------------------------------------------------------
 # one sweep at a time
 
@@ -176,6 +208,7 @@ class LidarOdometry:
         self._threshold = get_threshold_estimator(kiss)
         self._local_map = get_voxel_hash_map(kiss)
         self._voxel = config.voxel_size_m
+        self._occupancy = Occupancy(config.voxel_size_m)
         self._R_level_odom = np.eye(3) if R_level_odom is None else R_level_odom
         self.last_pose = np.eye(4)  # T_odom_lidar at the end of the last sweep
         self.last_delta = np.eye(4)  # its motion over the last interval
@@ -223,8 +256,10 @@ class LidarOdometry:
             points = points[keep]
             times = times[keep] if times is not None else None
         use_times = times is not None and cfg.deskew and float(np.ptp(times)) > 0
-        t_min_ns = scan.stamp_ns + (round(float(times.min()) * _NS) if use_times else 0)  # type: ignore[union-attr]
-        end_ns = scan.stamp_ns + (round(float(times.max()) * _NS) if use_times else 0)  # type: ignore[union-attr]
+        t_min_ns = end_ns = scan.stamp_ns
+        if use_times and times is not None:
+            t_min_ns += round(float(times.min()) * _NS)
+            end_ns += round(float(times.max()) * _NS)
         span_s = (end_ns - t_min_ns) / _NS
 
         # 1. time since the last sweep: not increasing -> skip, a jump too long -> lost
@@ -300,7 +335,7 @@ class LidarOdometry:
         )
         new_pose = np.asarray(new_pose, dtype=np.float64)
 
-        # 7. a plausible motion, or the track is lost
+        # 7. a plausible motion (and the IMU's rotation), or the track is lost
         delta = invert_T(self.last_pose) @ new_pose if np.isfinite(new_pose).all() else None
         if delta is None:
             msg = (
@@ -333,7 +368,21 @@ class LidarOdometry:
                 )
                 raise MappingError(msg)
 
-        # 8. update: threshold model, local map, velocity, pose (KISS-ICP's order)
+        # 8. the sweep must land on the map it was registered to
+        moved = source @ new_pose[:3, :3].T + new_pose[:3, 3]
+        overlap = self._occupancy.fraction(moved) if len(self._occupancy) else 1.0
+        if overlap < cfg.min_scan_overlap:
+            msg = (
+                f"odometry lost at scan {index} (stamp {scan.stamp_ns} ns): after registration "
+                f"only {overlap:.0%} of the scan lies on the map (lidar_odometry."
+                f"min_scan_overlap={cfg.min_scan_overlap:.0%}); the scan matched the wrong place "
+                "(too few structures in view, or a jump in the data): check the recording "
+                "there, or use --poses recording"
+            )
+            raise MappingError(msg)
+
+        # 9. update: threshold model, local map, velocity, pose (KISS-ICP's order)
+        self._occupancy.add(frame_downsample @ new_pose[:3, :3].T + new_pose[:3, 3])
         self._threshold.update_model_deviation(invert_T(initial_guess) @ new_pose)
         self._local_map.update(frame_downsample, new_pose)
         if not first:

@@ -2,7 +2,8 @@
 
 Each round searches revisits at the current keyframe poses (a round's corrections bring the next
 round's distance candidates closer), verifies them, and optimises the graph of odometry edges
-(measured once, from the odometry) and every loop edge found so far.
+(measured once, from the odometry) and every loop edge found so far. A next round runs only when
+the last one moved a keyframe by a quarter of the search radius or more.
 """
 
 from __future__ import annotations
@@ -103,12 +104,17 @@ def refine_keyframes(
             break
         closures.extend(found)
         # 3. the graph of odometry + all closures so far
+        before = current
         current = optimize_pose_graph(
             current,
             [*odometry, *loop_edges(closures)],
             max_correspondence_m=d,
             config=graph_config,
         )
+        # another round only if this one moved keyframes enough to bring new revisits in reach
+        moved = float(np.max(np.linalg.norm(current[:, :3, 3] - before[:, :3, 3], axis=1)))
+        if moved < float(loop_config.search_radius_m or 1.0) / 4.0:
+            break
     return RefinementResult(
         current, tuple(closures), candidates, rounds, time.perf_counter() - started
     )

@@ -15,7 +15,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -81,7 +81,7 @@ def color_on_depth(
     T_color_depth: FloatArray,
 ) -> NDArray[np.float32]:
     """The colour image's luminance (H, W) float32 in [0, 1], resampled onto the depth image's
-    pixels through their depth (nearest colour pixel; 0 where unseen)."""
+    pixels through their depth (bilinear; 0 where unseen)."""
     h, w = depth_m.shape
     rays = pixel_rays(depth_K, w, h)
     d = depth_m.reshape(-1).astype(np.float64)
@@ -93,13 +93,128 @@ def color_on_depth(
     if gray.ndim == 3:
         gray = gray[..., :3].mean(axis=2)
     scale = 255.0 if np.asarray(color).dtype == np.uint8 else float(max(gray.max(), 1.0))
-    cols = np.rint(uv[:, 0]).astype(np.int64, copy=False) if uv.size else np.zeros(0, np.int64)
-    rows = np.rint(uv[:, 1]).astype(np.int64, copy=False) if uv.size else np.zeros(0, np.int64)
-    inside = valid & (cols >= 0) & (cols < gray.shape[1]) & (rows >= 0) & (rows < gray.shape[0])
+    gh, gw = gray.shape
+    x = np.nan_to_num(uv[:, 0], nan=-1.0)
+    y = np.nan_to_num(uv[:, 1], nan=-1.0)
+    inside = valid & (x >= 0) & (x <= gw - 1) & (y >= 0) & (y <= gh - 1)
+    x0 = np.clip(np.floor(x[inside]).astype(np.int64), 0, gw - 2)
+    y0 = np.clip(np.floor(y[inside]).astype(np.int64), 0, gh - 2)
+    fx = x[inside] - x0
+    fy = y[inside] - y0
+    value = (
+        gray[y0, x0] * (1 - fx) * (1 - fy)
+        + gray[y0, x0 + 1] * fx * (1 - fy)
+        + gray[y0 + 1, x0] * (1 - fx) * fy
+        + gray[y0 + 1, x0 + 1] * fx * fy
+    )
     out = np.zeros(h * w, dtype=np.float32)
-    idx = np.flatnonzero(ok)[inside]
-    out[idx] = gray[rows[inside], cols[inside]] / scale
+    out[np.flatnonzero(ok)[inside]] = value / scale
     return out.reshape(h, w)
+
+
+def depth_consistency(
+    source_depth: NDArray[np.float32],
+    target_depth: NDArray[np.float32],
+    K: FloatArray,
+    T_target_source: FloatArray,
+    *,
+    max_diff_m: float,
+    stride: int = 4,
+) -> float:
+    """Fraction of the source's depth pixels (every ``stride``-th) that, moved by
+    ``T_target_source`` and projected into the target, land within ``max_diff_m`` of the
+    target's depth there: how well two registered depth frames agree (1 = perfectly)."""
+    h, w = source_depth.shape
+    rays = pixel_rays(K, w, h).reshape(h, w, 3)[::stride, ::stride].reshape(-1, 3)
+    d = source_depth[::stride, ::stride].reshape(-1).astype(np.float64)
+    ok = d > 0
+    if not bool(ok.any()) or not np.isfinite(T_target_source).all():
+        return 0.0
+    p = rays[ok] * d[ok, None] @ T_target_source[:3, :3].T + T_target_source[:3, 3]
+    z = p[:, 2]
+    front = z > 1e-6
+    u = np.rint(K[0, 0] * p[front, 0] / z[front] + K[0, 2]).astype(np.int64)
+    v = np.rint(K[1, 1] * p[front, 1] / z[front] + K[1, 2]).astype(np.int64)
+    inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    dt = target_depth[v[inside], u[inside]].astype(np.float64)
+    agree = (dt > 0) & (np.abs(dt - z[front][inside]) <= max_diff_m)
+    return float(agree.sum()) / float(ok.sum())
+
+
+def register_rgbd(
+    source: tuple[NDArray[np.float32], NDArray[np.float32]],
+    target: tuple[NDArray[np.float32], NDArray[np.float32]],
+    K: FloatArray,
+    T_guess: FloatArray,
+    *,
+    method: Literal["hybrid", "intensity", "point_to_plane"],
+    config: RgbdOdometryConfig,
+) -> tuple[FloatArray, float | None]:
+    """``T_target_source`` (4, 4) between two frames ``(intensity (H, W) in [0, 1], depth (H, W)
+    metres, 0 where none)``, and the fraction of the source's depth pixels matched (Open3D's
+    fitness, or :func:`depth_consistency` for the colour methods).
+
+    ``hybrid``/``intensity``: Open3D's ``compute_rgbd_odometry`` with the Jacobian of the hybrid
+    or the colour term; ``point_to_plane``: the tensor ``rgbd_odometry_multi_scale`` on the
+    depth alone. A failed registration gives a NaN transform.
+    """
+    import open3d as o3d
+
+    h, w = source[1].shape
+    if method == "point_to_plane":
+        odo_t = o3d.t.pipelines.odometry
+
+        def image(frame: tuple[NDArray[np.float32], NDArray[np.float32]]) -> Any:
+            rgb = np.ascontiguousarray(np.repeat(frame[0][..., None], 3, axis=2))
+            depth = np.ascontiguousarray(frame[1][..., None])
+            return o3d.t.geometry.RGBDImage(
+                o3d.t.geometry.Image(o3d.core.Tensor.from_numpy(rgb)),
+                o3d.t.geometry.Image(o3d.core.Tensor.from_numpy(depth)),
+            )
+
+        result = odo_t.rgbd_odometry_multi_scale(
+            image(source),
+            image(target),
+            o3d.core.Tensor.from_numpy(np.ascontiguousarray(K)),
+            o3d.core.Tensor.from_numpy(np.ascontiguousarray(T_guess)),
+            depth_scale=1.0,
+            depth_max=config.depth_max_m,
+            criteria_list=[odo_t.OdometryConvergenceCriteria(n) for n in config.iterations],
+            method=odo_t.Method.PointToPlane,
+        )
+        valid = max(float(np.mean(source[1] > 0)), 1e-6)  # Open3D counts over all pixels
+        T: FloatArray = result.transformation.numpy().astype(np.float64)
+        return T, float(result.fitness) / valid
+    odo = o3d.pipelines.odometry
+
+    def legacy(frame: tuple[NDArray[np.float32], NDArray[np.float32]]) -> Any:
+        rgbd = o3d.geometry.RGBDImage()
+        rgbd.color = o3d.geometry.Image(np.ascontiguousarray(frame[0]))  # type: ignore[call-overload]
+        rgbd.depth = o3d.geometry.Image(np.ascontiguousarray(frame[1]))  # type: ignore[call-overload]
+        return rgbd
+
+    jacobian = (
+        odo.RGBDOdometryJacobianFromHybridTerm()
+        if method == "hybrid"
+        else odo.RGBDOdometryJacobianFromColorTerm()
+    )
+    option = odo.OdometryOption(
+        iteration_number_per_pyramid_level=o3d.utility.IntVector(list(config.iterations)),
+        depth_diff_max=config.depth_diff_max_m,
+        depth_min=config.depth_min_m,
+        depth_max=config.depth_max_m,
+    )
+    intrinsic = o3d.camera.PinholeCameraIntrinsic(w, h, K[0, 0], K[1, 1], K[0, 2], K[1, 2])
+    success, T_legacy, _ = odo.compute_rgbd_odometry(
+        legacy(source), legacy(target), intrinsic, T_guess, jacobian, option
+    )
+    if not success:
+        return np.full((4, 4), np.nan), 0.0
+    T_out = np.asarray(T_legacy, dtype=np.float64)
+    fitness = depth_consistency(
+        source[1], target[1], K, T_out, max_diff_m=3.0 * config.depth_diff_max_m
+    )
+    return T_out, fitness
 
 
 # --------------------------------------------------------------------------------------------
@@ -146,18 +261,8 @@ def run_rgbd_odometry(
     MappingError when a frame does not register (fitness below ``min_fitness``, or an
     implausible motion): the odometry is lost there.
     """
-    import open3d as o3d
-
     started = time.perf_counter()
-    odo = o3d.t.pipelines.odometry
-    methods = {
-        "hybrid": odo.Method.Hybrid,
-        "intensity": odo.Method.Intensity,
-        "point_to_plane": odo.Method.PointToPlane,
-    }
-    criteria = [odo.OdometryConvergenceCriteria(n) for n in config.iterations]
     K = np.asarray(depth_camera.K, dtype=np.float64)
-    K_t = o3d.core.Tensor.from_numpy(K)
     rays = pixel_rays(K, depth_camera.width, depth_camera.height)
     kf_cfg = resolve_keyframe_config(keyframe_config, voxel_m=config.voxel_size_m)
     builder = KeyframeBuilder(kf_cfg)
@@ -186,20 +291,16 @@ def run_rgbd_odometry(
             if abs(nearest.stamp_ns - depth.stamp_ns) <= config.max_sync_s * _NS:
                 gray = color_on_depth(depth_m, K, nearest.pixels, color_camera, T_color_depth)
                 paired = True
+        # invalid and out-of-range depth zeroed (Open3D reads 0 as no depth)
         clean = np.nan_to_num(depth_m, nan=0.0)
-        valid = float(np.mean((clean >= config.depth_min_m) & (clean <= config.depth_max_m)))
-        rgb = np.ascontiguousarray(np.repeat(gray[..., None], 3, axis=2))
-        image = o3d.t.geometry.RGBDImage(
-            o3d.t.geometry.Image(o3d.core.Tensor.from_numpy(rgb)),
-            o3d.t.geometry.Image(
-                o3d.core.Tensor.from_numpy(np.ascontiguousarray(clean[..., None]))
-            ),
-        )
-        return (image, depth_m, valid), paired
+        in_range = (clean >= config.depth_min_m) & (clean <= config.depth_max_m)
+        clean = np.where(in_range, clean, 0.0).astype(np.float32)
+        valid = float(np.mean(in_range))
+        return ((gray.astype(np.float32), clean), depth_m, valid), paired
 
     def process(index: int, depth: ImageRecord) -> None:
         nonlocal hybrid
-        (image, depth_m, valid), paired = rgbd(depth)
+        (image, depth_m, _), paired = rgbd(depth)
         if use_color and not paired:
             skipped_unpaired[0] += 1
             return  # odometry on colour-paired frames only; the map interpolates the others
@@ -220,30 +321,29 @@ def run_rgbd_odometry(
             from anomap.mapping.odometry import scale_motion
 
             guess = scale_motion(state["delta"], dt / state["dt"])  # T_prev_cur, source->target
-            result = odo.rgbd_odometry_multi_scale(
-                image,
-                prev_image,
-                K_t,
-                o3d.core.Tensor.from_numpy(guess),
-                depth_scale=1.0,
-                depth_max=config.depth_max_m,
-                criteria_list=criteria,
-                method=methods[method],
+            T_prev_cur, fitness = register_rgbd(
+                image, prev_image, K, guess, method=method, config=config
             )
-            T_prev_cur = result.transformation.numpy().astype(np.float64)
             speed, _ = motion_rates(T_prev_cur, dt)
-            # Open3D's fitness counts over all pixels; ours over those with depth in range
-            fitness = float(result.fitness) / max(valid, 1e-6)
-            if (
-                not np.isfinite(T_prev_cur).all()
-                or fitness < config.min_fitness
-                or speed > config.max_speed_m_s
-            ):
+            failed = not np.isfinite(T_prev_cur).all()
+            if failed or (fitness is not None and fitness < config.min_fitness):
+                why = (
+                    "Open3D's RGB-D odometry did not converge"
+                    if failed or fitness is None
+                    else f"RGB-D odometry matched {fitness:.0%} of the pixels with depth "
+                    f"(needs {config.min_fitness:.0%})"
+                )
+                msg = (
+                    f"odometry lost at depth frame {index} (stamp {depth.stamp_ns} ns): {why}; "
+                    "the view changed too fast or shows too little structure: check the "
+                    "recording there, or use --poses recording"
+                )
+                raise MappingError(msg)
+            if speed > config.max_speed_m_s:
                 msg = (
                     f"odometry lost at depth frame {index} (stamp {depth.stamp_ns} ns): RGB-D "
-                    f"odometry matched {fitness:.0%} of the pixels with depth (needs "
-                    f"{config.min_fitness:.0%}) at {speed:.1f} m/s; the view changed too fast or "
-                    "shows too little structure; check the recording there"
+                    f"odometry implies {speed:.1f} m/s (max_speed_m_s={config.max_speed_m_s}); "
+                    "the frames matched the wrong place: check the recording there"
                 )
                 raise MappingError(msg)
             hybrid += int(method != "point_to_plane")

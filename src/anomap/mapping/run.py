@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from anomap.config.rig import Rig
 from anomap.core.pointcloud import PointCloud
 from anomap.core.records import ImageRecord, ImuRecord, ScanRecord
-from anomap.core.trajectory import Trajectory
+from anomap.core.trajectory import Trajectory, interpolate_poses
 from anomap.core.transforms import invert_T
 from anomap.errors import CalibrationError, InputError, MappingError, RigError
 from anomap.io.recording.base import Recording
@@ -61,7 +61,7 @@ class SensorTrack:
     sensor: SensorResolution
     stamps_ns: NDArray[np.int64]
     T_world_sensor: FloatArray
-    R_level_world: FloatArray
+    R_level_world: FloatArray | None  # gravity levelling of ``world``; None: not known
     keyframes: tuple[Keyframe, ...]
     frame_id: str
     source: str
@@ -300,7 +300,7 @@ def _lidar_track(
         sensor=lidar,
         stamps_ns=result.stamps_ns,
         T_world_sensor=result.T_odom_lidar,
-        R_level_world=result.R_level_odom,
+        R_level_world=result.R_level_odom if result.stats.imu_used else None,
         keyframes=result.keyframes,
         frame_id="map",
         source="lidar",
@@ -344,7 +344,7 @@ def _rgbd_track(
         sensor=depth,
         stamps_ns=result.stamps_ns,
         T_world_sensor=result.T_odom_camera,
-        R_level_world=np.eye(3),
+        R_level_world=None,
         keyframes=result.keyframes,
         frame_id="map",
         source="rgbd",
@@ -377,16 +377,15 @@ def _recording_track(
     odometry = _sensor(resolution, "odometry", required=False)
     cfg = config.recording_poses
     topic = cfg.topic or (odometry.topic if odometry is not None else None)
-    topics = [topic] if topic is not None else ["/tf"]
+    topics = [topic] if topic is not None else ["/tf_static", "/tf"]
     T_base_sensor = _extrinsics(sensor)
     base = recorded_trajectory(
-        _records(recording, [*topics, "/tf"] if topic is None else topics, object),
+        _records(recording, topics, object),
         base_frame=resolution.base_frame,
         parent_frame=cfg.parent_frame,
         from_tf=topic is None,
     )
     stamps = _sensor_stamps(recording, sensor)
-    from anomap.core.trajectory import interpolate_poses
 
     T_world_base, ok = interpolate_poses(
         base, stamps, max_gap_ns=round(cfg.max_gap_s * _NS), extrapolate_ns=round(0.05 * _NS)
@@ -401,7 +400,7 @@ def _recording_track(
         sensor=sensor,
         stamps_ns=stamps[ok],
         T_world_sensor=T_world_base[ok] @ T_base_sensor,
-        R_level_world=np.eye(3),
+        R_level_world=np.eye(3),  # the recording's frames are z up (REP 103)
         keyframes=(),
         frame_id=base.frame_id,
         source="recording",
@@ -449,7 +448,8 @@ def _refine(
     track.resolved["loop_closure"] = loop_cfg
     kf_stamps = np.array([kf.stamp_ns for kf in track.keyframes], dtype=np.int64)
     T_map_kf = T_map_world @ np.stack([kf.T_odom_sensor for kf in track.keyframes])
-    R_level_map = track.R_level_world @ T_map_world[:3, :3].T
+    # the map is levelled (by gravity, or as the base frame at the start is)
+    R_level_map = np.eye(3)
     result = refine_keyframes(
         track.keyframes,
         T_map_kf,
@@ -470,11 +470,14 @@ def _refine(
 
 
 def _map_from_world(track: SensorTrack) -> FloatArray:
-    """``T_map_world``: the map is the base frame at the first stamp, levelled by gravity."""
+    """``T_map_world``: the map is the base frame at the first stamp, levelled by gravity (taken
+    as level without an IMU)."""
     if track.source == "recording":
         return np.eye(4)
     T_base_sensor = _extrinsics(track.sensor)
     T_world_base0 = track.T_world_sensor[0] @ invert_T(T_base_sensor)
+    if track.R_level_world is None:
+        return invert_T(T_world_base0)
     T_map_world = np.eye(4)
     T_map_world[:3, :3] = track.R_level_world
     # the first base position at the origin
