@@ -33,8 +33,14 @@ unit: setup
 
 test: lint typecheck unit
 
+# each prints one JSON object with ours beside the reference or naive method (numbers: closing notes)
 bench: setup
-	$(BIN)/python bench/bench_info.py
+	$(BIN)/python bench/bench_info.py --size-gb 1
+	$(BIN)/python bench/bench_pointcloud_io.py
+	$(BIN)/python bench/bench_raycast.py
+	$(BIN)/python bench/bench_sim.py --duration 5
+	$(BIN)/python bench/bench_align.py
+	$(BIN)/python bench/bench_mapping.py --loop-m 25
 
 clean:
 	rm -rf build .pytest_cache .mypy_cache .ruff_cache
