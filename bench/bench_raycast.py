@@ -4,9 +4,13 @@ The issue's goal: >= 10 M rays/s on 2 cores for a scene of ~100k triangles. The 
 plant room: subdivided floor, ceiling and walls, 300 boxes (cabinets, ducts) and 60 pipes,
 ~100k triangles. Rays: a 1920 x 1080 camera's pixels (coherent) and a LiDAR-like sphere of
 random directions from one point (incoherent), each cast ``--repeat`` times (best kept).
-Beside it, in the same run: Open3D's raw ``cast_rays`` (the wrapper's overhead) and the naive
-way, numpy brute-force Möller–Trumbore over all triangles on ``--naive-rays`` rays,
-extrapolated. Then one render of each sensor model in the same scene.
+Beside it, in the same run: Open3D's raw ``cast_rays`` on one contiguous float32 tensor (the
+ceiling for the wrapper: its float64 set-up, refinement and outputs are the difference), the
+wrapper without the float64 refinement, and the naive way, numpy brute-force Möller–Trumbore
+over all triangles on ``--naive-rays`` rays, extrapolated. Then one render of each sensor
+model in the same scene, and what Open3D's speed depends on (``investigation``: Embree
+threads, rays per call, ray order). Rates are best-of-``--repeat`` wall times, interleaved,
+on a shared machine: ``machine`` gives the load and the BLAS kernel numpy picked.
 
     .venv/bin/python bench/bench_raycast.py --rays 2000000
 prints one JSON object.
@@ -69,6 +73,87 @@ def _scene() -> Any:
     return Scene("bench-plant-room", tuple(objs), patches=(patch,))
 
 
+def _interleaved(
+    fns: dict[str, Callable[[], Any]], repeat: int
+) -> dict[str, list[tuple[float, float]]]:
+    """``repeat`` rounds of every function in turn: (wall, CPU) per call. Interleaving puts the
+    variants under the same load on a shared machine."""
+    runs: dict[str, list[tuple[float, float]]] = {k: [] for k in fns}
+    for _ in range(repeat):
+        for k, fn in fns.items():
+            runs[k].append(_timed(fn))
+    return runs
+
+
+def _blas_info() -> list[dict[str, Any]]:
+    """The BLAS numpy loaded and the kernel it picked (OPENBLAS_CORETYPE decides it)."""
+    try:
+        from threadpoolctl import threadpool_info  # type: ignore[import-untyped]
+    except ImportError:
+        return []
+    keys = ("internal_api", "architecture", "num_threads", "version")
+    env = {k: v for k, v in os.environ.items() if k.startswith("OPENBLAS_")}
+    return [{**{k: i.get(k) for k in keys}, "env": env} for i in threadpool_info()]
+
+
+def _investigate(rc: Any, tensors: dict[str, Any], repeat: int) -> dict[str, Any]:
+    """Open3D ``cast_rays`` rates (M rays/s, best of ``repeat``) by Embree threads, rays per
+    call, and ray order: row-major pixels, 8 x 8 pixel tiles, shuffled; the sphere's random
+    directions as drawn and sorted along a Morton curve of the direction."""
+    import open3d as o3d
+
+    cam = tensors["camera_1920x1080_coherent"]
+    n = cam.shape[0]
+    cam_np = cam.numpy()
+
+    def rate(fn: Callable[[], Any]) -> float:
+        return round(n / _best(fn, repeat) / 1e6, 2)
+
+    def chunked(size: int) -> Callable[[], Any]:
+        parts = [
+            o3d.core.Tensor.from_numpy(np.ascontiguousarray(cam_np[s : s + size]))
+            for s in range(0, n, size)
+        ]
+        return lambda: [rc._o3d_scene.cast_rays(t) for t in parts]
+
+    out: dict[str, Any] = {
+        "camera_by_nthreads": {
+            str(k): rate(partial(rc._o3d_scene.cast_rays, cam, nthreads=k)) for k in (0, 1, 2)
+        },
+        "camera_by_rays_per_call": {str(k): rate(chunked(k)) for k in (1 << 16, 1 << 18, n)},
+    }
+    width, height = 1920, 1080
+    grid = np.arange(n).reshape(height, width)
+    tiles = grid.reshape(height // 8, 8, width // 8, 8).transpose(0, 2, 1, 3).reshape(-1)
+    shuffled = np.random.default_rng(2).permutation(n)
+    orders = {"row_major": slice(None), "tiles_8x8": tiles, "shuffled": shuffled}
+    out["camera_by_ray_order"] = {
+        k: rate(
+            partial(
+                rc._o3d_scene.cast_rays,
+                o3d.core.Tensor.from_numpy(np.ascontiguousarray(cam_np[o])),
+            )
+        )
+        for k, o in orders.items()
+    }
+    sph = tensors["sphere_incoherent"]
+    sph_np = sph.numpy()
+    q = np.floor((sph_np[:, 3:].astype(np.float64) + 1.0) * 511.0).astype(np.int64)
+    key = np.zeros(len(q), dtype=np.int64)
+    for b in range(10):
+        for k in range(3):
+            key |= ((q[:, k] >> b) & 1) << (3 * b + k)
+    morton = o3d.core.Tensor.from_numpy(np.ascontiguousarray(sph_np[np.argsort(key)]))
+    m = sph.shape[0]
+    out["sphere_by_ray_order"] = {
+        "as_drawn": round(m / _best(partial(rc._o3d_scene.cast_rays, sph), repeat) / 1e6, 2),
+        "morton_sorted": round(
+            m / _best(partial(rc._o3d_scene.cast_rays, morton), repeat) / 1e6, 2
+        ),
+    }
+    return out
+
+
 def _best(fn: Callable[[], Any], repeat: int) -> float:
     """Best wall time of ``repeat`` calls."""
     return min(_timed(fn)[0] for _ in range(repeat))
@@ -89,9 +174,10 @@ def _camera_rays(width: int, height: int) -> np.ndarray:
     cam = PinholeCamera.from_fov(width, height, hfov_deg=70.0, vfov_deg=43.0)
     u, v = np.meshgrid(np.arange(float(width)), np.arange(float(height)))
     rays, _ = cam.unproject(np.stack([u.ravel(), v.ravel()], 1))
+    from anomap.sim._vec import rotate_rows
+
     R = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-    out: np.ndarray = rays @ R.T
-    return out
+    return rotate_rows(rays, R)  # not rays @ R.T: BLAS (see sim/_vec.py)
 
 
 def _moller_trumbore(
@@ -105,7 +191,7 @@ def _moller_trumbore(
         s = o - v0
         u = np.einsum("ij,ij->i", s, p) * inv
         q = np.cross(s, e1)
-        w = (q @ d) * inv
+        w = np.einsum("ij,j->i", q, d) * inv
         t = np.einsum("ij,ij->i", e2, q) * inv
     ok = (np.abs(det) > 1e-12) & (u >= 0) & (w >= 0) & (u + w <= 1) & (t > 1e-9)
     return float(t[ok].min()) if ok.any() else float("inf")
@@ -147,7 +233,11 @@ def main() -> None:
     sphere = rng.normal(size=(args.rays, 3))
     cam = _camera_rays(1920, 1080)
     out: dict[str, Any] = {
-        "machine": {"cpus": os.cpu_count(), "loadavg_1min_at_start": os.getloadavg()[0]},
+        "machine": {
+            "cpus": os.cpu_count(),
+            "loadavg_1min_at_start": os.getloadavg()[0],
+            "blas": _blas_info(),
+        },
         "scene_triangles": n_tri,
         "scene_objects": len(scene.objects),
         "build_s": round(build_s, 3),
@@ -155,24 +245,30 @@ def main() -> None:
     unrefined = SceneRaycaster(scene, nthreads=args.nthreads, refine=False)
     unrefined.cast(origin, sphere[:10])
     cast: dict[str, Any] = {}
+    tensors: dict[str, Any] = {}
     for name, dirs in (("camera_1920x1080_coherent", cam), ("sphere_incoherent", sphere)):
-        runs = [_timed(partial(rc.cast, origin, dirs)) for _ in range(args.repeat)]
-        wrapped = min(w for w, _ in runs)
-        cpu = min(c for _, c in runs)
-        rays32 = np.hstack([np.broadcast_to(origin - rc._offset, dirs.shape), dirs]).astype(
-            np.float32
-        )
-        tensor = o3d.core.Tensor.from_numpy(rays32)
-        raw = _best(partial(rc._o3d_scene.cast_rays, tensor, nthreads=args.nthreads), args.repeat)
-        plain = _best(partial(unrefined.cast, origin, dirs), args.repeat)
+        unit = dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
+        rays32 = np.hstack([np.broadcast_to(origin - rc._offset, unit.shape), unit])
+        tensor = o3d.core.Tensor.from_numpy(np.ascontiguousarray(rays32, dtype=np.float32))
+        tensors[name] = tensor
+        fns: dict[str, Callable[[], Any]] = {
+            "wrapper": partial(rc.cast, origin, dirs),
+            "refine_off": partial(unrefined.cast, origin, dirs),
+            "raw": partial(rc._o3d_scene.cast_rays, tensor, nthreads=args.nthreads),
+        }
+        runs = _interleaved(fns, args.repeat)
+        wall = {k: min(w for w, _ in v) for k, v in runs.items()}
         cast[name] = {
             "rays": len(dirs),
-            "rays_per_s": round(len(dirs) / wrapped),
-            "rays_per_cpu_s": round(len(dirs) / cpu),
-            "rays_per_s_refine_off": round(len(dirs) / plain),
-            "open3d_cast_rays_per_s": round(len(dirs) / raw),
+            "rays_per_s": round(len(dirs) / wall["wrapper"]),
+            "rays_per_cpu_s": round(len(dirs) / min(c for _, c in runs["wrapper"])),
+            "rays_per_s_refine_off": round(len(dirs) / wall["refine_off"]),
+            "open3d_cast_rays_per_s": round(len(dirs) / wall["raw"]),
+            "wrapper_overhead_ms": round(1e3 * (wall["wrapper"] - wall["raw"]), 1),
+            "refine_cost_ms": round(1e3 * (wall["wrapper"] - wall["refine_off"]), 1),
         }
     out["cast"] = cast
+    out["investigation"] = _investigate(rc, tensors, args.repeat)
 
     # The naive way: brute-force Möller–Trumbore in numpy over every triangle, one ray at a time.
     V = np.concatenate([o.vertices[o.triangles] for o in scene.objects])

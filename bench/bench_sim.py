@@ -2,10 +2,14 @@
 
 For each scene, simulates ``--duration`` seconds of its default platform and sensors at
 ``--scale`` (1 = the sensors' native resolution) and reports the recording's size, the wall
-time, both per simulated second, and the route's full length with the size and time a whole
-route would take at those rates (linear extrapolation: every sensor streams at a constant rate).
+and CPU time, both per simulated second, the length of the scene's default run and of its
+platform's whole route, and the size and time those would take at these rates (linear
+extrapolation: every sensor streams at a constant rate). ``--repeat`` runs each scene that
+many times and keeps the fastest (the machine is shared: see ``loadavg``); ``--baseline
+SRC`` runs the same in a subprocess with ``PYTHONPATH=SRC`` (e.g. an export of an older
+commit's ``src``) and reports its figures beside ours.
 
-    .venv/bin/python bench/bench_sim.py --duration 10 --scale 1
+    .venv/bin/python bench/bench_sim.py --duration 5 --scale 1
 prints one JSON object.
 """
 
@@ -13,7 +17,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -22,21 +28,27 @@ from typing import Any
 
 
 def bench_scene(
-    scene: str, *, duration_s: float, scale: float, fmt: str, root: Path
+    scene: str, *, duration_s: float, scale: float, fmt: str, root: Path, repeat: int = 1
 ) -> dict[str, Any]:
-    """One scene: simulate, measure, extrapolate to the whole route."""
+    """One scene: simulate (fastest of ``repeat`` runs), measure, extrapolate to the default
+    run and the whole route."""
     from anomap.sim.simulate import SimConfig, plan_inspection, resolve_config, simulate
 
-    config = SimConfig(scene=scene, duration_s=duration_s, scale=scale, format=fmt)  # type: ignore[arg-type]
+    config = SimConfig(scene=scene, duration_s=duration_s, scale=scale, format=fmt)
     out = root / scene
-    start = time.perf_counter()
-    result = simulate(config, out)
-    wall_s = time.perf_counter() - start
+    runs = []
+    for _ in range(max(1, repeat)):
+        shutil.rmtree(out, ignore_errors=True)
+        start, cpu = time.perf_counter(), time.process_time()
+        result = simulate(config, out)
+        runs.append((time.perf_counter() - start, time.process_time() - cpu))
+    wall_s, cpu_s = min(runs)
     insp = result.inspections[0]
     truth_bytes = sum(p.stat().st_size for p in insp.truth.rglob("*") if p.is_file())
-    # the whole route's length, from a plan without a duration
-    full = resolve_config(config.model_copy(update={"duration_s": None}))
-    route_s = plan_inspection(full, 0, ()).duration_ns / 1e9
+    # the default run (the scene's default duration, else the whole route) and the route
+    default = plan_inspection(resolve_config(config.model_copy(update={"duration_s": None})), 0, ())
+    default_s = default.duration_ns / 1e9
+    route_s = default.platform.duration_s
     per_s_bytes = insp.recording_bytes / insp.duration_s
     per_s_wall = wall_s / insp.duration_s
     shutil.rmtree(out, ignore_errors=True)
@@ -49,12 +61,33 @@ def bench_scene(
         "recording_mb": round(insp.recording_bytes / 1e6, 2),
         "truth_mb": round(truth_bytes / 1e6, 2),
         "wall_s": round(wall_s, 2),
+        "cpu_s": round(cpu_s, 2),
         "mb_per_sim_s": round(per_s_bytes / 1e6, 2),
         "wall_per_sim_s": round(per_s_wall, 3),
+        "cpu_per_sim_s": round(cpu_s / insp.duration_s, 3),
+        "default_run_s": round(default_s, 1),
+        "default_run_gb_est": round(per_s_bytes * default_s / 1e9, 3),
+        "default_run_wall_s_est": round(per_s_wall * default_s, 1),
         "route_s": round(route_s, 1),
         "route_recording_gb_est": round(per_s_bytes * route_s / 1e9, 3),
         "route_wall_s_est": round(per_s_wall * route_s, 1),
     }
+
+
+def _baseline(src: str, args: argparse.Namespace) -> Any:
+    """This benchmark's report for the code under ``src``, run in a subprocess."""
+    cmd = [
+        sys.executable,
+        __file__,
+        f"--duration={args.duration}",
+        f"--scale={args.scale}",
+        f"--format={args.format}",
+        f"--scenes={args.scenes}",
+        f"--repeat={args.repeat}",
+    ]
+    env = {**os.environ, "PYTHONPATH": src}
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    return json.loads(done.stdout)
 
 
 def main() -> None:
@@ -65,23 +98,53 @@ def main() -> None:
     parser.add_argument("--scale", type=float, default=1.0, help="image resolution factor")
     parser.add_argument("--format", default="ros2-sqlite3")
     parser.add_argument("--scenes", default=",".join(scene_names()))
+    parser.add_argument("--repeat", type=int, default=1, help="runs per scene, fastest kept")
+    parser.add_argument("--baseline", metavar="SRC", help="also run the code under SRC")
     args = parser.parse_args()
+    load_start = os.getloadavg()[0]
     root = Path(tempfile.mkdtemp(prefix="anomap-bench-sim-"))
     try:
         rows = [
-            bench_scene(s, duration_s=args.duration, scale=args.scale, fmt=args.format, root=root)
+            bench_scene(
+                s,
+                duration_s=args.duration,
+                scale=args.scale,
+                fmt=args.format,
+                root=root,
+                repeat=args.repeat,
+            )
             for s in args.scenes.split(",")
         ]
     finally:
         shutil.rmtree(root, ignore_errors=True)
-    report = {
+    report: dict[str, Any] = {
         "benchmark": "sim",
         "duration_s": args.duration,
         "scale": args.scale,
         "format": args.format,
+        "repeat": args.repeat,
         "python": sys.version.split()[0],
+        "machine": {
+            "cpus": os.cpu_count(),
+            "loadavg_1min_at_start": round(load_start, 2),
+            "loadavg_1min_at_end": round(os.getloadavg()[0], 2),
+            "blas_env": {k: v for k, v in os.environ.items() if k.startswith("OPENBLAS_")},
+        },
         "scenes": rows,
     }
+    if args.baseline:
+        base = _baseline(args.baseline, args)
+        report["baseline"] = {"src": args.baseline, "machine": base["machine"]}
+        by_scene = {r["scene"]: r for r in base["scenes"]}
+        report["comparison"] = {
+            r["scene"]: {
+                "wall_per_sim_s": r["wall_per_sim_s"],
+                "baseline_wall_per_sim_s": by_scene[r["scene"]]["wall_per_sim_s"],
+                "speedup": round(by_scene[r["scene"]]["wall_per_sim_s"] / r["wall_per_sim_s"], 1),
+            }
+            for r in rows
+            if r["scene"] in by_scene
+        }
     sys.stdout.write(json.dumps(report, indent=2) + "\n")
 
 

@@ -1,9 +1,9 @@
 """The demo: simulate the default scene, then run the main job on its recording.
 
 ``out/sim/`` is an ``anomap sim`` output (recording, rig.yaml, truth/, config.resolved.yaml) of
-the machine room (seed 001's quadruped with LiDAR, thermal and acoustic cameras); the main job
-so far is ``anomap info`` with the rig, written to ``out/info.json``. The demo grows as the
-pipeline grows.
+the machine room (seed 001's quadruped with LiDAR, thermal and acoustic cameras);
+``out/info.json`` is ``anomap info`` with the rig; ``out/inspect/`` is ``anomap inspect`` on the
+recording: map, findings and ``report.html``, the demo's report.
 """
 
 from __future__ import annotations
@@ -11,12 +11,17 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from anomap.errors import InputError
 from anomap.io.recording.base import ProgressCallback
 
-#: The demo's recording: short, so ``make demo`` runs in well under a minute.
-DEMO_DURATION_S = 6.0
+if TYPE_CHECKING:
+    from anomap.pipeline import InspectProgress
+
+#: The demo's recording: the machine room's whole route (the radiator, the test board, the
+#: loud manipulator and the display are seen), about two minutes for ``make demo``.
+DEMO_DURATION_S = 40.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -25,6 +30,7 @@ class DemoResult:
     rig: Path
     truth: Path
     report: Path
+    info: Path
     text: str
 
 
@@ -34,12 +40,14 @@ def run_demo(
     recording_format: str = "ros2-sqlite3",
     seed: int = 0,
     duration_s: float = DEMO_DURATION_S,
-    scale: float = 1.0,
+    scale: float = 0.5,
     progress: ProgressCallback | None = None,
+    inspect_progress: InspectProgress | None = None,
 ) -> DemoResult:
-    """Write ``out/sim/`` (the simulation) and ``out/info.json`` (the report); rerunning
-    replaces them. Raises InputError when ``out/sim`` holds something that is not a simulator
-    output (the demo never deletes what it did not write)."""
+    """Write ``out/sim/`` (the simulation), ``out/info.json`` and ``out/inspect/`` (the main
+    job, with ``report.html``); rerunning replaces them. Raises InputError when ``out/sim``
+    holds something that is not a simulator output (the demo never deletes what it did not
+    write)."""
     from anomap.config.loading import load_model
     from anomap.info import RecordingReport, describe_path
     from anomap.io.atomic import atomic_write_text
@@ -66,7 +74,13 @@ def run_demo(
     report = describe_path(inspection.recording, rig_path=inspection.rig)
     assert isinstance(report, RecordingReport)
     data = report.to_json()
-    report_path = atomic_write_text(out / "info.json", json.dumps(data, indent=2) + "\n")
+    info_path = atomic_write_text(out / "info.json", json.dumps(data, indent=2) + "\n")
+    # 3. the main job: map, labeling, alarms and fusion, findings, report.html
+    from anomap.pipeline import run_inspection
+
+    inspection_result = run_inspection(
+        inspection.recording, inspection.rig, out / "inspect", progress=inspect_progress
+    )
     lines = [
         *result.lines(),
         f"recording: {inspection.recording} ({data['format']}, {data['message_count']} "
@@ -80,11 +94,14 @@ def run_demo(
             f"  {s['name']:<16} {s['intrinsics_text'] or '-'} | {s['extrinsics_text'] or '-'}"
             for s in data["rig"]["sensors"]
         ),
+        f"info: {info_path}",
+        inspection_result.text().rsplit("\n", 1)[0],
     ]
     return DemoResult(
         recording=inspection.recording,
         rig=inspection.rig,
         truth=inspection.truth,
-        report=report_path,
+        report=inspection_result.report,
+        info=info_path,
         text="\n".join(lines),
     )

@@ -116,9 +116,8 @@ def test_demo_simulates_and_prints_the_report(
     out = tmp_path / "demo"
     code, text, err = run(["demo", "--out", str(out), "--duration", "1", "--scale", "0.25"], capsys)
     assert code == 0, err
-    report = out / "info.json"
-    assert text.strip().splitlines()[-1] == f"report: {report}"
-    data = json.loads(report.read_text())
+    assert text.strip().splitlines()[-1] == f"report: {out / 'inspect' / 'report.html'}"
+    data = json.loads((out / "info.json").read_text())
     assert data["rig"]["problems"] == []
     assert {s["name"] for s in data["rig"]["sensors"]} >= {"lidar", "thermal", "acoustic", "imu"}
     assert (out / "sim" / "truth" / "objects.json").is_file()

@@ -358,3 +358,16 @@ def test_bad_inputs_name_the_choices(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="unknown sensor"):
         simulate(SimConfig(scene="machine_room", sensors=("sonar",)), tmp_path / "x")
     assert not (tmp_path / "x").exists()
+
+
+def test_default_run_length_per_scene() -> None:
+    from anomap.sim.simulate import plan_inspection, resolve_config
+
+    # The furnace's whole survey is a 31 min flight: its default run is the first minute.
+    furnace = resolve_config(SimConfig(scene="furnace"))
+    assert furnace.duration_s == 60.0
+    plan = plan_inspection(furnace, 0, ())
+    assert plan.duration_ns == 60 * 10**9 < plan.platform.duration_s * 1e9
+    assert resolve_config(SimConfig(scene="furnace", duration_s=5.0)).duration_s == 5.0
+    # The others record their whole route.
+    assert resolve_config(SimConfig(scene="machine_room")).duration_s is None

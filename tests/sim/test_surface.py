@@ -136,3 +136,76 @@ def test_no_texture_is_the_albedo_and_misses_are_nan() -> None:
     rgb = surface.surface_rgb(s, np.array([WALL, 0]), p, np.tile([1.0, 0, 0], (2, 1)))
     np.testing.assert_array_equal(rgb[0], [0.5, 0.4, 0.3])
     assert np.isnan(rgb[1]).all()
+
+
+def _naive_weight(patch: SurfacePatch, p: np.ndarray) -> np.ndarray:
+    """patch_weight written the plain way: every point against every segment / edge."""
+    if patch.shape == "polyline":
+        line = np.asarray(patch.polygon, dtype=np.float64)
+        d = np.full(len(p), np.inf)
+        for k in range(len(line) - 1):
+            a, b = line[k], line[k + 1]
+            d = np.minimum(d, surface._segment_distance(p, a, b))
+        if patch.profile == "gaussian":
+            return np.asarray(np.exp(-0.5 * (d / (patch.width_m / 4.0)) ** 2))
+        return surface._soft_inside(patch.width_m / 2.0 - d, patch.edge_m)
+    poly = np.asarray(patch.polygon, dtype=np.float64)
+    centre, normal, e1, e2 = surface._polygon_frame(poly)
+    rel = p - centre
+    q = np.stack([np.einsum("ij,j->i", rel, e1), np.einsum("ij,j->i", rel, e2)], axis=1)
+    qp = np.stack([(poly - centre) @ e1, (poly - centre) @ e2], axis=1)
+    inside = np.zeros(len(p), dtype=bool)
+    dist = np.full(len(p), np.inf)
+    for k in range(len(qp)):
+        a, b = qp[k], qp[(k + 1) % len(qp)]
+        crosses = (a[1] > q[:, 1]) != (b[1] > q[:, 1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x_at = a[0] + (q[:, 1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1])
+        inside ^= crosses & (q[:, 0] < x_at)
+        dist = np.minimum(dist, surface._segment_distance(q, a, b))
+    w = surface._soft_inside(np.where(inside, dist, -dist), patch.edge_m)
+    near = (
+        np.abs(np.einsum("ij,j->i", rel, normal))
+        <= surface.POLYGON_PLANE_TOLERANCE_M + patch.edge_m
+    )
+    return np.asarray(np.where(near, w, 0.0))
+
+
+def test_bounded_patch_evaluation_equals_the_plain_one() -> None:
+    # Many points (the block lookup engages), a zig-zag crack, a non-convex soft polygon, a
+    # gaussian disk and a polyline whose box covers the whole wall; some points off the wall.
+    crack = tuple((0.0, -1.5 + 0.25 * k, 1.0 + 0.2 * (k % 2)) for k in range(13))
+    poly = ((0.0, -1.0, 0.5), (0.0, 1.0, 0.5), (0.0, 1.0, 2.0), (0.0, 0.0, 1.0), (0.0, -1.0, 2.0))
+    patches = (
+        SurfacePatch(WALL, "polyline", polygon=crack, width_m=0.02, delta_t_c=3.0, rgb=(0, 0, 0)),
+        SurfacePatch(
+            WALL, "polyline", polygon=crack[::4], width_m=0.05, profile="gaussian", delta_t_c=-1.0
+        ),
+        SurfacePatch(WALL, "polygon", polygon=poly, edge_m=0.05, delta_t_c=2.0, rgb=(1, 0, 0)),
+        SurfacePatch(WALL, "polygon", polygon=poly[:3], delta_t_c=1.5),
+        SurfacePatch(
+            WALL, "disk", center=(0.0, 0.5, 1.5), radius_m=0.1, profile="gaussian", delta_t_c=4.0
+        ),
+        SurfacePatch(9, "disk", center=(1.75, 0.0, 0.5), radius_m=0.2, edge_m=0.02, delta_t_c=5.0),
+    )
+    s = _scene(patches)
+    rng = np.random.default_rng(4)
+    n = 20_000
+    p = _wall_points(rng.uniform(-2, 2, n), rng.uniform(0, 3, n))
+    p[::7, 0] = rng.normal(0, 0.02, len(p[::7]))  # near the wall's plane, both sides
+    ids = np.full(n, WALL)
+    ids[::5] = 9
+    p[::5] = rng.uniform((1.75, -0.25, 0.25), (2.25, 0.25, 0.75), (len(p[::5]), 3))
+    p[3] = np.nan  # a NaN point of the wall
+    expected_t = surface.object_temperature_c(s, ids)
+    hit_any = np.zeros(n, dtype=bool)
+    for patch in patches:
+        sel = np.flatnonzero(ids == patch.object_id)
+        w = surface.patch_weight(patch, p[sel])
+        if patch.shape != "disk":
+            np.testing.assert_array_equal(w, _naive_weight(patch, p[sel]))
+        expected_t[sel] += patch.delta_t_c * w
+        hit_any[sel] |= w > 1e-3
+    np.testing.assert_array_equal(surface.surface_temperature_c(s, ids, p), expected_t)
+    np.testing.assert_array_equal(surface.in_patch(s, ids, p), hit_any)
+    assert hit_any.sum() > 500 and np.isnan(expected_t[3])

@@ -22,23 +22,29 @@ def demo(
     ] = 0,
     duration: Annotated[
         float, typer.Option("--duration", help="Seconds of recording to simulate.")
-    ] = 6.0,
+    ] = 40.0,
     scale: Annotated[
         float, typer.Option("--scale", help="Image resolution factor (0-1], for quick runs.")
-    ] = 1.0,
+    ] = 0.5,
 ) -> None:
     """Simulate the machine room (a quadruped with LiDAR, thermal and acoustic cameras), then
-    report on the recording (grows with the pipeline)."""
+    run ``anomap inspect`` on the recording and print where its report.html is."""
+    from anomap.cli.inspect import _StageProgress
     from anomap.demo import run_demo
 
-    with progress_bar("simulating") as progress:
-        result = run_demo(
-            out,
-            recording_format=fmt,
-            seed=seed,
-            duration_s=duration,
-            scale=scale,
-            progress=progress,
-        )
+    stages = _StageProgress()
+    try:
+        with progress_bar("simulating") as progress:
+            result = run_demo(
+                out,
+                recording_format=fmt,
+                seed=seed,
+                duration_s=duration,
+                scale=scale,
+                progress=progress,
+                inspect_progress=stages,
+            )
+    finally:
+        stages.close()
     typer.echo(result.text)
     typer.echo(f"report: {result.report}")

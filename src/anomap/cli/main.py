@@ -13,6 +13,7 @@ import typer
 from anomap.cli import align as align_cmd
 from anomap.cli import demo as demo_cmd
 from anomap.cli import info as info_cmd
+from anomap.cli import inspect as inspect_cmd
 from anomap.cli import map as map_cmd
 from anomap.cli import repeat as repeat_cmd
 from anomap.cli import rig as rig_cmd
@@ -32,6 +33,7 @@ app.command("align")(align_cmd.align)
 app.command("demo")(demo_cmd.demo)
 app.command("sim")(sim_cmd.sim)
 app.command("map")(map_cmd.map_)
+app.command("inspect")(inspect_cmd.inspect)
 app.command("repeat")(repeat_cmd.repeat)
 app.add_typer(rig_cmd.app, name="rig")
 

@@ -33,7 +33,10 @@ def sim(
     ] = "ros2-sqlite3",
     duration: Annotated[
         float | None,
-        typer.Option("--duration", help="Seconds to record (default: the whole route)."),
+        typer.Option(
+            "--duration",
+            help="Seconds to record (default: the scene's default run, else the whole route).",
+        ),
     ] = None,
     scale: Annotated[
         float, typer.Option(help="Image resolution factor in (0, 1], for quick runs.")

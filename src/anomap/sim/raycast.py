@@ -20,11 +20,13 @@ neighbour, whose plane the refined point then lies on, still within ~1e-6 m of t
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from anomap.errors import InputError
+from anomap.sim import _parallel, _vec
 from anomap.sim.scene import Scene
 
 FloatArray = NDArray[np.float64]
@@ -34,6 +36,14 @@ BoolArray = NDArray[np.bool_]
 #: Rays per call into Open3D: bounds the float32 ray buffer (24 B/ray) and the result tensors
 #: (~36 B/ray) to ~60 MB, while staying large enough that the per-call overhead is < 1 %.
 DEFAULT_CHUNK_RAYS = 1 << 20
+
+#: Rays per block of the numpy work around each Open3D call: its ~15 temporaries of a block
+#: (≤ 1.5 MB each) stay in the L2/L3 cache instead of streaming a 50 MB array through memory
+#: per operation, ~2x faster for a 1080p frame, element for element the same arithmetic.
+_BLOCK_RAYS = 1 << 15
+
+#: Open3D's ``RaycastingScene.INVALID_ID`` (geometry and primitive id of a miss), 2^32 - 1.
+_INVALID = 0xFFFFFFFF
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,6 +75,13 @@ class Hits:
         return int(self.range_m.shape[0])
 
 
+def _tensor(a: NDArray[np.float32]) -> Any:
+    """A zero-copy Open3D tensor of the contiguous float32 array ``a``."""
+    import open3d as o3d
+
+    return o3d.core.Tensor.from_numpy(a)
+
+
 def _rays(a: ArrayLike, name: str) -> FloatArray:
     arr = np.asarray(a, dtype=np.float64)
     if arr.ndim != 2 or arr.shape[1] != 3:
@@ -80,7 +97,7 @@ class SceneRaycaster:
     nthreads: Embree threads per cast (0: all cores).
     chunk_rays: rays per Open3D call (bounds memory, see :data:`DEFAULT_CHUNK_RAYS`).
     refine: recompute each hit distance in float64 from the hit triangle's plane (see the
-        module docstring); costs ~10 % of a cast (bench/bench_raycast.py).
+        module docstring); costs ~3–10 % of a cast (bench/bench_raycast.py).
 
     The instance is immutable after construction and may be shared between sensor renders.
     """
@@ -88,13 +105,13 @@ class SceneRaycaster:
     __slots__ = (
         "_chunk",
         "_geom_instance",
-        "_geom_offset",
         "_nthreads",
         "_o3d_scene",
         "_offset",
         "_plane_d",
         "_plane_n",
         "_refine",
+        "_tri_base",
         "scene",
     )
 
@@ -153,9 +170,13 @@ class SceneRaycaster:
             plane_d.append(np.einsum("ij,ij->i", n, a - self._offset))
         self._o3d_scene = rc
         self._geom_instance = np.asarray([0, *geom_instance], dtype=np.int32)
-        self._geom_offset = np.asarray(geom_offset, dtype=np.int64)
-        self._plane_n = np.concatenate(normals) if normals else np.zeros((0, 3))
-        self._plane_d = np.concatenate(plane_d) if plane_d else np.zeros(0)
+        # Indexed by Open3D's geometry id + 1 (uint32, so a miss's INVALID_ID wraps to 0):
+        # the first global triangle index of each geometry, and for a miss the offset that
+        # sends its primitive id (also INVALID_ID) to ``n_tri``, a zero plane appended below.
+        # Every ray then goes through the same gathers, hit or miss, with no index compaction.
+        self._tri_base = np.asarray([n_tri - _INVALID, *geom_offset], dtype=np.int64)
+        self._plane_n = np.concatenate([*normals, np.zeros((1, 3))])
+        self._plane_d = np.concatenate([*plane_d, np.zeros(1)])
 
     def cast(self, origins: ArrayLike, directions: ArrayLike) -> Hits:
         """First hits of the rays ``origins + t · directions``, t > 0.
@@ -174,79 +195,120 @@ class SceneRaycaster:
                 msg = f"origins {o.shape} and directions {d.shape} must have the same shape"
                 raise InputError(msg)
         n = d.shape[0]
-        norm = np.sqrt(np.einsum("ij,ij->i", d, d))
-        good = norm > 0
-        d_unit = d / np.where(good, norm, 1.0)[:, None]
-        range_m = np.full(n, np.inf)
-        instance_id = np.zeros(n, dtype=np.int32)
-        triangle_id = np.full(n, -1, dtype=np.int32)
-        normal = np.zeros((n, 3))
+        d_unit = np.empty((n, 3))
+        good = np.empty(n, dtype=bool)
+        hits = Hits(
+            np.empty(n),
+            np.empty(n, dtype=np.int32),
+            np.empty(n, dtype=np.int32),
+            np.empty((n, 3)),
+            np.empty((n, 3)),
+        )
+        # With one origin, n·o of every triangle once per cast (the zero plane stays 0).
+        num_table = None
+        if self._refine and o.ndim == 1:
+            num_table = self._plane_d - _vec.dot_vec(self._plane_n, o - self._offset)
         for start in range(0, n, self._chunk):
-            sl = slice(start, min(start + self._chunk, n))
-            o_chunk = o if o.ndim == 1 else o[sl]
-            out = (range_m[sl], instance_id[sl], triangle_id[sl], normal[sl])
-            self._cast_chunk(o_chunk, d_unit[sl], *out)
-        if not good.all():
-            instance_id[~good] = 0
-            triangle_id[~good] = -1
-            range_m[~good] = np.inf
-            normal[~good] = 0.0
-        with np.errstate(invalid="ignore"):
-            point = o + d_unit * range_m[:, None]
-        point[instance_id == 0] = np.nan
-        return Hits(range_m, instance_id, triangle_id, normal, point)
+            stop = min(start + self._chunk, n)
+            rays = np.empty((stop - start, 6), dtype=np.float32)
 
-    def _cast_chunk(
+            def prepare(r: slice, start: int = start, rays: NDArray[np.float32] = rays) -> None:
+                """Unit directions and Open3D's float32 rays of block ``r`` of the chunk."""
+                sl = slice(start + r.start, start + r.stop)
+                db = d[sl]
+                norm = _vec.norm_rows(db)
+                np.greater(norm, 0.0, out=good[sl])
+                if not good[sl].all():
+                    norm = np.where(good[sl], norm, 1.0)
+                np.divide(db, norm[:, None], out=d_unit[sl])
+                rays[r, :3] = (o if o.ndim == 1 else o[sl]) - self._offset
+                rays[r, 3:] = d_unit[sl]
+
+            _parallel.for_blocks(prepare, stop - start, _BLOCK_RAYS)
+            ans = self._o3d_scene.cast_rays(_tensor(rays), nthreads=self._nthreads)
+            answer = (
+                ans["geometry_ids"].numpy(),
+                ans["t_hit"].numpy(),
+                ans["primitive_ids"].numpy(),
+            )
+
+            def finish(
+                r: slice,
+                start: int = start,
+                answer: tuple[NDArray[np.uint32], NDArray[np.float32], NDArray[np.uint32]] = answer,
+            ) -> None:
+                sl = slice(start + r.start, start + r.stop)
+                gid, t_hit, prim = answer
+                self._finish(
+                    o if o.ndim == 1 else o[sl],
+                    d_unit[sl],
+                    good[sl],
+                    gid[r],
+                    t_hit[r],
+                    prim[r],
+                    num_table,
+                    hits,
+                    sl,
+                )
+
+            _parallel.for_blocks(finish, stop - start, _BLOCK_RAYS)
+        return hits
+
+    def _finish(
         self,
         o: FloatArray,
         d: FloatArray,
-        range_out: FloatArray,
-        inst_out: IntArray,
-        tri_out: IntArray,
-        normal_out: FloatArray,
+        good: BoolArray,
+        gid: NDArray[np.uint32],
+        t_o3d: NDArray[np.float32],
+        prim: NDArray[np.uint32],
+        num_table: FloatArray | None,
+        hits: Hits,
+        sl: slice,
     ) -> None:
-        """Cast rays from ``o`` (3,) or (m, 3) along unit ``d`` (m, 3) into the outputs."""
-        import open3d as o3d
-
-        m = d.shape[0]
-        o_local = o - self._offset
-        rays = np.empty((m, 6), dtype=np.float32)
-        rays[:, :3] = o_local
-        rays[:, 3:] = d
-        ans = self._o3d_scene.cast_rays(o3d.core.Tensor.from_numpy(rays), nthreads=self._nthreads)
-        gid = ans["geometry_ids"].numpy()
-        t_o3d = ans["t_hit"].numpy()
-        prim = ans["primitive_ids"].numpy()
-        hit = gid != o3d.t.geometry.RaycastingScene.INVALID_ID
-        # A closed room hits everywhere: skip the index gathers then.
-        idx: slice | NDArray[np.intp] = slice(None) if hit.all() else np.flatnonzero(hit)
-        g = gid[idx].astype(np.int64)
-        if g.size == 0:
-            return
-        tri = self._geom_offset[g] + prim[idx]
-        nrm = self._plane_n[tri]
-        d_hit = d[idx]
-        cos = np.einsum("ij,ij->i", nrm, d_hit)
-        t = t_o3d[idx].astype(np.float64)
+        """Fill ``hits[sl]`` (every element) from Open3D's answer for the rays from ``o`` (3,)
+        or (m, 3) along unit ``d`` (m, 3); ``good``: the rays with a direction."""
+        range_out, inst_out, tri_out = hits.range_m[sl], hits.instance_id[sl], hits.triangle_id[sl]
+        normal_out, point_out = hits.normal[sl], hits.point[sl]
+        # gid + 1 wraps a miss (INVALID_ID) to 0: instance 0, the zero plane (see __init__).
+        g1 = gid + np.uint32(1)
+        tri = np.take(self._tri_base, g1) + prim
+        np.take(self._plane_n, tri, axis=0, out=normal_out)
+        cos = _vec.dot_rows(normal_out, d)
+        np.copyto(range_out, t_o3d)
         if self._refine:
-            # Exact float64 distance to the hit triangle's plane. With one origin, n·o is
-            # computed once per triangle instead of once per ray.
-            if o_local.ndim == 1:
-                num = (self._plane_d - np.einsum("ij,j->i", self._plane_n, o_local))[tri]
+            # Exact float64 distance to the hit triangle's plane. A miss has cos = 0 and keeps
+            # Embree's inf.
+            if num_table is not None:
+                num = np.take(num_table, tri)
             else:
-                num = self._plane_d[tri] - np.einsum("ij,ij->i", nrm, o_local[idx])
+                num = np.take(self._plane_d, tri)
+                num -= _vec.dot_rows(normal_out, o - self._offset)
             with np.errstate(divide="ignore", invalid="ignore"):
                 t_ref = num / cos
-            # A ray grazing the plane (|cos| tiny) keeps Embree's distance, which is better
-            # conditioned there.
-            ok = (np.abs(cos) > 1e-6) & (t_ref > 0) & np.isfinite(t_ref)
-            t = np.where(ok, t_ref, t)
-        range_out[idx] = t
-        inst_out[idx] = self._geom_instance[g + 1]
-        tri_out[idx] = prim[idx]
+                # A ray grazing the plane (|cos| tiny) keeps Embree's distance, which is
+                # better conditioned there.
+                ok = (np.abs(cos) > 1e-6) & (t_ref > 0) & np.isfinite(t_ref)
+            np.copyto(range_out, t_ref, where=ok)
+        np.take(self._geom_instance, g1, out=inst_out)
+        # INVALID_ID read as int32 is -1, the miss value.
+        np.copyto(tri_out, prim.view(np.int32))
         # Facing the ray: a surface seen from its back (an open mesh, a room box not flipped)
         # shades like its front.
-        normal_out[idx] = np.where((cos > 0)[:, None], -nrm, nrm)
+        np.negative(normal_out, out=normal_out, where=(cos > 0)[:, None])
+        if not good.all():
+            bad = ~good
+            inst_out[bad] = 0
+            tri_out[bad] = -1
+            range_out[bad] = np.inf
+            normal_out[bad] = 0.0
+        # o + d · r (a miss: d · inf, replaced by NaN).
+        with np.errstate(invalid="ignore"):
+            np.multiply(d, range_out[:, None], out=point_out)
+        point_out += o
+        miss = inst_out == 0
+        if miss.any():
+            np.copyto(point_out, np.nan, where=miss[:, None])
 
     def visible(
         self, origins: ArrayLike, targets: ArrayLike, *, tolerance_m: float = 1e-3

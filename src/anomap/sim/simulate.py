@@ -125,8 +125,9 @@ class SimConfig(BaseModel):
     format: RecordingFormat = "ros2-sqlite3"
     """Recording format (ROS 2 sqlite3, as ``ros2 bag record`` writes by default)."""
     duration_s: float | None = Field(None, gt=0)
-    """Recording length; None: the platform's whole route. Past the route's end the platform
-    stands still."""
+    """Recording length; None: the scene's default run (``SceneSpec.default_duration_s``: the
+    furnace's first minute), else the platform's whole route. Past the route's end the
+    platform stands still."""
     scale: float = Field(1.0, gt=0, le=1)
     """Image resolution (and LiDAR azimuth samples) factor; 1 is the sensors' native one."""
     platform: PlatformName | None = None
@@ -193,7 +194,8 @@ class SimResult:
 
 def resolve_config(config: SimConfig) -> SimConfig:
     """``config`` with the scene's defaults filled in (platform, sensors, the registry's and
-    the scene's mounting hints under the user's own settings); checks scene, faults, sensors."""
+    the scene's mounting hints under the user's own settings, the registry's default duration
+    when none is given); checks scene, faults, sensors."""
     from anomap.sim.rigs import check_sensor_keys
     from anomap.sim.scenes import check_faults, get_scene, scene_spec
 
@@ -211,12 +213,14 @@ def resolve_config(config: SimConfig) -> SimConfig:
         config.platform_params, {**spec.platform_defaults, **hints["platform"]}
     )
     rig = _merged(config.rig, {**spec.rig_defaults, **hints["rig"]})
+    duration_s = config.duration_s if config.duration_s is not None else spec.default_duration_s
     return config.model_copy(
         update={
             "platform": platform,
             "sensors": sensors,
             "platform_params": platform_params,
             "rig": rig,
+            "duration_s": duration_s,
         }
     )
 

@@ -56,6 +56,9 @@ class SceneSpec:
     platform_defaults: PlatformConfig fields this scene's rig needs (a mast height, an
         altitude), applied under the user's own settings.
     rig_defaults: mounting settings of :func:`anomap.sim.rigs.build_sim_rig` for this scene.
+    default_duration_s: seconds a run records when the config gives no ``duration_s``; None:
+        the platform's whole route. For a scene whose whole route is too long for a default
+        run (docs/simulator.md, "Scenes").
     """
 
     name: str
@@ -64,6 +67,7 @@ class SceneSpec:
     reference: str
     platform_defaults: Mapping[str, Any] = field(default_factory=dict)
     rig_defaults: Mapping[str, Any] = field(default_factory=dict)
+    default_duration_s: float | None = None
 
 
 SCENES: dict[str, SceneSpec] = {
@@ -88,6 +92,11 @@ SCENES: dict[str, SceneSpec] = {
         "anomap.sim.scenes.furnace",
         "anode baking furnace floor surveyed by a drone: narrow and wide pits",
         "seed 004 (furnace pit survey)",
+        # The whole floor (48 pits, 11 x 32 m) at the seed's 1.5 m with 80 %/60 % overlaps is
+        # a 31 min flight and a 70 GB recording. A default run records the survey's first
+        # minute: half of its first lane, along the western flue wall, with the first pits of
+        # the three southern sections in view (~2.2 GB); --duration 1866 flies all of it.
+        default_duration_s=60.0,
     ),
     "facade": SceneSpec(
         "facade",

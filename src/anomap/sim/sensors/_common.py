@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 import math
+import typing
+from collections.abc import Hashable
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,10 +13,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from anomap.core.camera import CameraModel
 from anomap.errors import InputError
+from anomap.sim import _parallel, _vec
 from anomap.sim.raycast import Hits, SceneRaycaster
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+
+
+#: Rows per block of a frame's ray rotation (768 kB of float64 rays).
+_BLOCK_ROWS = 1 << 15
 
 
 def truncated_normal(
@@ -50,10 +58,10 @@ def as_T(T: ArrayLike, name: str = "T_map_sensor") -> FloatArray:
 
 
 def rotate(R: FloatArray, v: FloatArray) -> FloatArray:
-    """``v @ R.T`` for v (N, 3): each row rotated by R (3, 3). By einsum: numpy sends the
-    skinny product to BLAS, whose spinning threads make it ~10x slower on a busy machine."""
-    out: FloatArray = np.einsum("ij,kj->ik", v, R)
-    return out
+    """``v @ R.T`` for v (N, 3): each row rotated by R (3, 3). Column by column, not ``@``:
+    numpy sends the skinny product to BLAS, whose spinning threads make it ~10x slower on a
+    busy machine (sim/_vec.py)."""
+    return _vec.rotate_rows(v, R)
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,19 +85,58 @@ class CameraView:
 
 def pixel_rays(camera: CameraModel) -> tuple[FloatArray, BoolArray]:
     """Unit rays (H*W, 3) through every pixel centre (OpenCV: integer coordinates), row-major,
-    in the optical frame, and which pixels have one."""
+    in the optical frame, and which pixels have one (``camera.unproject``'s validity). Cached
+    per camera model and read-only: see :func:`_camera_rays`."""
+    rays, valid, _, _ = _camera_rays(camera)
+    return rays, valid
+
+
+_PixelRays = tuple[FloatArray, BoolArray, BoolArray, FloatArray]
+
+
+def _unproject_pixels(camera: CameraModel) -> _PixelRays:
+    """(rays, valid, ok, cast) of every pixel centre, read-only: ``camera.unproject``'s rays
+    and validity, where the ray is also finite, and the rays with 0 where not ``ok`` (what a
+    frame casts)."""
     u, v = np.meshgrid(np.arange(camera.width, dtype=np.float64), np.arange(camera.height))
     uv = np.stack([u.reshape(-1), v.reshape(-1)], axis=1)
     rays, valid = camera.unproject(uv)
-    return rays, valid
+    ok = valid & np.all(np.isfinite(rays), axis=1)
+    cast = rays if ok.all() else np.where(ok[:, None], rays, 0.0)
+    for arr in (rays, valid, ok, cast):
+        arr.flags.writeable = False
+    return rays, valid, ok, cast
+
+
+@functools.lru_cache(maxsize=8)
+def _cached_unproject(camera: Hashable) -> _PixelRays:
+    """The pixel rays of the last few camera models. A frame used to unproject every pixel
+    again (for a distorted 1080p camera, Newton iteration on 2 M pixels: ~1.5 s, more than the
+    rest of the frame); a rig has a handful of cameras, each ~50 MB of rays at 1080p."""
+    return _unproject_pixels(typing.cast(CameraModel, camera))
+
+
+def _camera_rays(camera: CameraModel) -> _PixelRays:
+    """:func:`_unproject_pixels`, from the cache when ``camera`` is hashable (the frozen
+    dataclasses of anomap.core.camera are: equal models share one entry)."""
+    try:
+        hash(camera)
+    except TypeError:
+        return _unproject_pixels(camera)
+    return _cached_unproject(typing.cast(Hashable, camera))
 
 
 def cast_camera(raycaster: SceneRaycaster, camera: CameraModel, T_map_cam: ArrayLike) -> CameraView:
     """Cast every pixel of ``camera`` at pose ``T_map_cam`` (4, 4)."""
     T = as_T(T_map_cam, "T_map_cam")
-    rays, valid = pixel_rays(camera)
-    ok = valid & np.all(np.isfinite(rays), axis=1)
-    # einsum, not @: see rotate().
-    dirs = rotate(T[:3, :3], np.where(ok[:, None], rays, 0.0))
+    rays, _, ok, cast = _camera_rays(camera)
+    # Not @: see rotate(); per block of rows (in cache, on all cores).
+    dirs = np.empty(cast.shape)
+    R = T[:3, :3]
+
+    def turn(sl: slice) -> None:
+        _vec.rotate_rows(cast[sl], R, out=dirs[sl])
+
+    _parallel.for_blocks(turn, cast.shape[0], _BLOCK_ROWS)
     hits = raycaster.cast(T[:3, 3], dirs)
     return CameraView(rays, dirs, ok, hits, T[:3, 3].copy(), camera.height, camera.width)

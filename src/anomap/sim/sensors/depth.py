@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from anomap.core.camera import CameraModel, PinholeCamera
 from anomap.errors import InputError
-from anomap.sim import surface
+from anomap.sim import _vec, surface
 from anomap.sim.raycast import SceneRaycaster
 from anomap.sim.scene import Scene
 from anomap.sim.sensors._common import cast_camera, truncated_normal
@@ -119,7 +119,7 @@ def render_depth(
     drop_u = rng.random(n)
     r = hits.range_m
     ray_z = view.rays_cam[:, 2]
-    cos_inc = np.abs(np.einsum("ij,ij->i", hits.normal, view.dirs_map))
+    cos_inc = np.abs(_vec.dot_rows(hits.normal, view.dirs_map))
     p_mat = np.nan_to_num(surface.depth_dropout(scene, hits.instance_id), nan=1.0)
     p_obl = np.clip((model.cos_full - cos_inc) / (model.cos_full - model.cos_cutoff), 0.0, 1.0)
     p_drop = 1.0 - (1.0 - p_mat) * (1.0 - p_obl)

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from anomap.core.pointcloud import PointCloud
 from anomap.errors import InputError
-from anomap.sim import surface
+from anomap.sim import _vec, surface
 from anomap.sim.raycast import SceneRaycaster
 from anomap.sim.scene import Scene
 from anomap.sim.sensors._common import truncated_normal
@@ -250,7 +250,7 @@ def render_sweep(
     inten_noise = rng.standard_normal(n)
 
     rho = np.nan_to_num(surface.lidar_reflectivity(scene, hits.instance_id), nan=0.0)
-    cos_inc = np.abs(np.einsum("ij,ij->i", hits.normal, dirs_map))
+    cos_inc = np.abs(_vec.dot_rows(hits.normal, dirs_map))
     r = hits.range_m
     reach = model.range_max_m * np.sqrt(
         np.clip(rho * cos_inc / model.range_max_reflectivity, 0.0, 1.0)

@@ -12,19 +12,25 @@ noise, then the sRGB-like gamma and 8-bit quantisation.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from anomap.core.camera import CameraModel, PinholeCamera
 from anomap.errors import InputError
-from anomap.sim import surface
+from anomap.sim import _parallel, _vec, surface
 from anomap.sim.raycast import SceneRaycaster
 from anomap.sim.scene import Scene
 from anomap.sim.sensors._common import cast_camera
 
 FloatArray = NDArray[np.float64]
+
+#: Pixels per block of the per-pixel shading: its (B, 3) temporaries (768 kB) stay in cache
+#: instead of streaming 50 MB arrays of a 1080p frame through memory per operation.
+_BLOCK = 1 << 15
 
 #: Rec. 709 luminance weights (for auto-exposure).
 _LUMA = np.array([0.2126, 0.7152, 0.0722])
@@ -112,36 +118,90 @@ def render_rgb(
 ) -> RgbImage:
     """One frame of ``model`` through ``camera`` (e.g. ``model.camera()``) at ``T_map_cam``,
     lit by ``scene.lamp_rgb`` at the camera centre. rng: shot and read noise."""
+    n_pixels = camera.width * camera.height
+    # The frame's shot/read noise does not depend on the scene: draw it (one call, the same
+    # stream as ever) on another core while the frame is cast and shaded.
+    noise = _parallel.background(lambda: rng.standard_normal((n_pixels, 3)))
     view = cast_camera(raycaster, camera, T_map_cam)
     hits = view.hits
     n = hits.range_m.size
     hit = hits.hit
-    idx = np.flatnonzero(hit)
-    refl = np.full((n, 3), np.nan)
-    refl[idx] = surface.surface_rgb(scene, hits.instance_id[idx], hits.point[idx], hits.normal[idx])
-    cos_inc = np.abs(np.einsum("ij,ij->i", hits.normal[idx], view.dirs_map[idx]))
-    r = hits.range_m[idx]
-    irradiance = np.asarray(scene.lamp_rgb)[None, :] * (cos_inc / np.maximum(r * r, 1e-6))[:, None]
-    radiance = np.zeros((n, 3))
-    radiance[idx] = refl[idx] * (irradiance + model.ambient)
+    # Shade the hit pixels only; when every pixel hits (a closed room) there is nothing to
+    # gather or scatter. np.take: ~2x faster than fancy indexing for (N, 3) rows.
+    idx = None if hit.all() else np.flatnonzero(hit)
+
+    def at_hits(a: NDArray[Any]) -> NDArray[Any]:
+        return a if idx is None else np.take(a, idx, axis=0)
+
+    normal = at_hits(hits.normal)
+    refl_hit = surface.surface_rgb(scene, at_hits(hits.instance_id), at_hits(hits.point), normal)
+    dirs = at_hits(view.dirs_map)
+    r = at_hits(hits.range_m)
+    lamp = np.asarray(scene.lamp_rgb)[None, :]
+    radiance_hit = np.empty(refl_hit.shape)
+
+    def light(sl: slice) -> None:
+        cos_inc = np.abs(_vec.dot_rows(normal[sl], dirs[sl]))
+        irradiance = lamp * (cos_inc / np.maximum(r[sl] * r[sl], 1e-6))[:, None]
+        irradiance += model.ambient
+        np.multiply(refl_hit[sl], irradiance, out=radiance_hit[sl])
+
+    # Per block of pixels (see _BLOCK): the same arithmetic, in cache, on all cores.
+    _parallel.for_blocks(light, r.size, _BLOCK)
+    if idx is None:
+        radiance = radiance_hit
+        reflectance = refl_hit.astype(np.float32)
+    else:
+        radiance = np.zeros((n, 3))
+        radiance[idx] = radiance_hit
+        reflectance = np.full((n, 3), np.nan, dtype=np.float32)
+        reflectance[idx] = refl_hit
     if model.auto_exposure:
-        luma = np.einsum("ij,j->i", radiance, _LUMA)
+        luma = _vec.dot_vec(radiance, _LUMA)
         level = float(np.percentile(luma, model.ae_percentile)) if n else 0.0
         gain = min(model.ae_target / level, model.max_gain) if level > 0 else model.max_gain
     else:
         gain = model.gain
-    signal = np.clip(radiance * gain, 0.0, None)
-    # Shot noise (variance = signal / full well, in full-scale units) and read noise.
-    sigma = np.sqrt(signal / model.full_well_e + (model.read_noise_e / model.full_well_e) ** 2)
-    noisy = np.clip(signal + sigma * rng.standard_normal((n, 3)), 0.0, 1.0)
-    # Gamma through a 16-bit lookup table: a power per channel of a 1080p frame costs more
-    # than the rest of the shading, and 16 bits of linear signal round to the same 8-bit codes.
-    lut = np.rint(255.0 * np.linspace(0.0, 1.0, 65536) ** (1.0 / model.gamma)).astype(np.uint8)
-    encoded = lut[np.rint(noisy * 65535.0).astype(np.intp)]
+    z = noise.result()
+    if z.shape != (n, 3):
+        msg = f"camera {camera.width} x {camera.height} cast {n} pixels"
+        raise RuntimeError(msg)
+    lut = _gamma_lut(model.gamma)
+    encoded = np.empty((n, 3), dtype=np.uint8)
+    read_var = (model.read_noise_e / model.full_well_e) ** 2
+
+    def expose(sl: slice) -> None:
+        # signal = clip(radiance · gain, 0); noisy = clip(signal + σ z, 0, 1), in place.
+        signal = radiance[sl] * gain
+        np.clip(signal, 0.0, None, out=signal)
+        # Shot noise (variance = signal / full well, in full-scale units) and read noise.
+        sigma = signal / model.full_well_e
+        sigma += read_var
+        np.sqrt(sigma, out=sigma)
+        noisy = z[sl]
+        noisy *= sigma
+        noisy += signal
+        np.clip(noisy, 0.0, 1.0, out=noisy)
+        # Gamma through a 16-bit lookup table: a power per channel of a 1080p frame costs
+        # more than the rest of the shading, and 16 bits of linear signal round to the same
+        # 8-bit codes.
+        noisy *= 65535.0
+        np.rint(noisy, out=noisy)
+        np.take(lut, noisy.astype(np.intp), out=encoded[sl])
+
+    _parallel.for_blocks(expose, n, _BLOCK)
     shape = (view.height, view.width)
     return RgbImage(
         rgb=encoded.reshape((*shape, 3)),
         instance_id=hits.instance_id.reshape(shape),
-        reflectance=refl.astype(np.float32).reshape((*shape, 3)),
+        reflectance=reflectance.reshape((*shape, 3)),
         gain=float(gain),
     )
+
+
+@functools.lru_cache(maxsize=8)
+def _gamma_lut(gamma: float) -> NDArray[np.uint8]:
+    """8-bit code of each 16-bit linear level, ``round(255 · level^(1/gamma))`` (read-only)."""
+    lut = np.rint(255.0 * np.linspace(0.0, 1.0, 65536) ** (1.0 / gamma)).astype(np.uint8)
+    lut.flags.writeable = False
+    return lut

@@ -1,0 +1,457 @@
+"""``anomap inspect``: the main job, a recording to a map with every fault on it.
+
+The pipeline of the thermal/acoustic mapping seed (001, Sec. 4, Fig. 4): images projected onto
+the point cloud (4.1) at poses from the LiDAR (4.2), alarms per modality and the multi-sensor
+colour code (4.3), one map of the area with both (4.4); then findings and the report::
+
+    run_inspection(Path("rec"), Path("rig.yaml"), Path("out"))
+
+writes ``out/trajectory.tum``, ``out/map.ply`` (temperature_c, spl_db, alarm flags, finding_id,
+RGB anomaly code), ``out/findings.json``/``.csv``, ``out/quality.json``, ``out/report.html`` and
+``out/config.resolved.yaml``. Everything is written into a staging folder beside ``out`` and moved
+in at the end: a run that fails leaves ``out`` as it was.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field
+
+from anomap.config.rig import Rig
+from anomap.fusion.config import FusionConfig
+from anomap.labeling.config import KeyframeConfig, LabelingConfig, ProjectionConfig
+from anomap.mapping.config import MapJobConfig
+
+FloatArray = NDArray[np.float64]
+
+#: ``(stage, done, total)``; stages: the mapping's ("rig", "odometry", "refinement", "map"),
+#: then "thermal", "acoustic" (labeling), "fusion", "report".
+InspectProgress = Callable[[str, int, int | None], None]
+
+OUTPUT_FILES = (
+    "trajectory.tum",
+    "map.ply",
+    "quality.json",
+    "findings.json",
+    "findings.csv",
+    "report.html",
+    "config.resolved.yaml",
+)
+
+_NS = 1_000_000_000
+
+
+class _Stage(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
+
+
+#: The labeling settings of the main job (see ``InspectConfig.labeling``).
+INSPECT_LABELING = LabelingConfig(
+    projection=ProjectionConfig(hit_radius_m=0.03, max_range_m=8.0),
+    keyframes=KeyframeConfig(enabled=True, min_translation_m=0.1, min_rotation_deg=5.0),
+)
+
+INSPECT_ACOUSTIC_LABELING = LabelingConfig(
+    projection=ProjectionConfig(hit_radius_m=0.04, max_range_m=8.0),
+)
+
+
+class ReportConfig(_Stage):
+    """report.html: the overview renders and the findings' thumbnails."""
+
+    render_width_px: int = Field(960, ge=64)
+    thumbnails: bool = True
+    thumbnail_width_px: int = Field(320, ge=32)
+
+
+class InspectConfig(_Stage):
+    """Everything ``anomap inspect`` runs with; written resolved to ``config.resolved.yaml``."""
+
+    mapping: MapJobConfig = Field(default_factory=MapJobConfig)
+    labeling: LabelingConfig = Field(default_factory=lambda: INSPECT_LABELING)
+    """The labeling stage's defaults, but with a hit radius for the 4 cm subsample (3 cm), 8 m range
+    and keyframes (a frame per 0.1 m or 5 deg): 5 Hz thermal frames of a robot at 0.4 m/s are
+    8 cm apart; every other one keeps the three views a small hot part needs to be confident
+    (fusion.findings.min_views) at half the cost."""
+    thermal_voxel_m: float | None = Field(0.04, gt=0)
+    """Voxel of the map subsample the thermal camera labels (each map point takes its voxel's
+    values, as for ``acoustic_voxel_m``); None: the full 2 cm map. Ours: 4 cm still puts
+    several samples on a 7 cm relay and labels 3x faster (machine room, 60 s: 15 s instead of
+    46 s, the same findings)."""
+    acoustic_labeling: LabelingConfig = Field(default_factory=lambda: INSPECT_ACOUSTIC_LABELING)
+    """The acoustic camera's labeling: its pixels are ~10 cm at 3 m (64 px over 90 deg), so it
+    labels a ``acoustic_voxel_m`` subsample of the map (hit radius to match) whose values each
+    map point takes from its voxel; a 2 cm map would put hundreds of points in every pixel."""
+    acoustic_voxel_m: float | None = Field(0.05, gt=0)
+    """Voxel of the acoustic camera's map subsample; None: the full map."""
+    fusion: FusionConfig = Field(default_factory=FusionConfig)
+    report: ReportConfig = Field(default_factory=ReportConfig)
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One labelled image: its index (the labeling's ``frame_of_max``), stamp and pose."""
+
+    index: int
+    stamp_ns: int
+    T_map_cam: FloatArray
+
+
+@dataclass
+class Labels:
+    """One modality fused over its frames: per-point max/mean/count/frame-of-max."""
+
+    modality: str
+    sensor: Any  # SensorResolution
+    max: FloatArray
+    mean: FloatArray
+    count: NDArray[np.int64]
+    frame_of_max: NDArray[np.int64]
+    frames: list[Frame] = field(default_factory=list)
+    views: list[Any] = field(default_factory=list)  # AcousticView per frame (acoustic)
+    skipped: int = 0
+    units: str = ""
+
+
+@dataclass(frozen=True)
+class InspectionResult:
+    """What an inspection produced (the files are in ``out_dir``)."""
+
+    out_dir: Path
+    findings: Any  # FusionResult
+    map_points: int
+    recording_duration_s: float
+    seconds: float
+    stage_seconds: dict[str, float]
+    report: Path
+
+    @property
+    def real_time_factor(self) -> float:
+        """Recording time / processing time (> 1: faster than the recording)."""
+        return self.recording_duration_s / max(self.seconds, 1e-9)
+
+    def text(self) -> str:
+        """What ``anomap inspect`` prints: the run, one line per finding and reflection, then
+        the report's path (the last line)."""
+        lines = [
+            f"{self.out_dir}: {self.map_points} map points; {self.recording_duration_s:.1f} s "
+            f"of recording in {self.seconds:.1f} s (real-time factor "
+            f"{self.real_time_factor:.2f})"
+        ]
+        for f in self.findings.findings:
+            peaks = ", ".join(
+                f"{s.modality} {s.peak:.1f} {'°C' if s.modality == 'thermal' else 'dB'}"
+                for s in f.stats
+            )
+            x, y, z = f.center_m
+            conf = " (low confidence)" if f.low_confidence else ""
+            lines.append(f"  #{f.id} {f.level}{conf}: {peaks} at ({x:.2f}, {y:.2f}, {z:.2f}) m")
+        for r in self.findings.reflections:
+            x, y, z = r.position_m
+            owner = f" of finding #{r.finding_id}" if r.finding_id is not None else ""
+            lines.append(
+                f"  acoustic reflection{owner}: {r.peak_db:.1f} dB at ({x:.2f}, {y:.2f}, {z:.2f}) m"
+            )
+        lines.append(f"report: {self.report}")
+        return "\n".join(lines)
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self._last = time.perf_counter()
+        self.laps: dict[str, float] = {}
+
+    def lap(self, name: str) -> None:
+        now = time.perf_counter()
+        self.laps[name] = round(now - self._last, 3)
+        self._last = now
+
+
+# --------------------------------------------------------------------------------------------
+# the job
+
+
+def run_inspection(
+    recording_path: Path | str,
+    rig: Rig | Path | str,
+    out_dir: Path | str,
+    *,
+    config: InspectConfig | None = None,
+    progress: InspectProgress | None = None,
+) -> InspectionResult:
+    """Inspect a recording (see the module doc)."""
+    from anomap.config.loading import load_rig
+    from anomap.io.recording import open_recording
+    from anomap.io.rig_resolution import resolve_rig
+
+    started = time.perf_counter()
+    cfg = config or InspectConfig()
+    out = _check_out(Path(out_dir))
+    rig_model = rig if isinstance(rig, Rig) else load_rig(rig)
+    clock = _Clock()
+    with _Staging(out) as staging:
+        # 0. the trajectory and the dense map from the LiDAR (seed 001 Sec. 4.2; anomap map)
+        mapped = _map(recording_path, rig_model, staging, cfg, progress)
+        cloud = _read_map(staging)
+        clock.lap("mapping")
+        with open_recording(recording_path) as recording:
+            resolution = resolve_rig(recording, rig_model)
+            # 1. projection: thermal and acoustic images onto the map points (Sec. 4.1)
+            thermal = _label(
+                recording, resolution, rig_model, "thermal", mapped, cloud, cfg, progress
+            )
+            acoustic = _label(
+                recording, resolution, rig_model, "acoustic", mapped, cloud, cfg, progress
+            )
+            clock.lap("labeling")
+            # 2.-3. alarms per modality, reflections out, colour code, findings (Sec. 4.3-4.4)
+            fused = _fuse(cloud, thermal, acoustic, cfg.fusion)
+            clock.lap("fusion")
+            # 4. the multi-sensor map and the findings files
+            _write_map(staging, cloud, fused)
+            _write_findings(staging, fused)
+            clock.lap("outputs")
+            # 5. the report: overview renders, findings with the frames that saw their peaks
+            report = _report(
+                staging, recording, cloud, mapped, fused, thermal, acoustic, cfg, clock, started
+            )
+            clock.lap("report")
+        _write_config(staging, cfg, mapped.config)
+        # 6. outputs: staged beside the folder, moved in complete
+        _move_in(staging, out)
+    seconds = time.perf_counter() - started
+    return InspectionResult(
+        out_dir=out,
+        findings=fused,
+        map_points=len(cloud),
+        recording_duration_s=mapped.recording_duration_s,
+        seconds=seconds,
+        stage_seconds=clock.laps,
+        report=out / report.name,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# steps
+
+
+def _check_out(out: Path) -> Path:
+    from anomap.errors import InputError
+
+    if out.exists() and not out.is_dir():
+        msg = f"--out {out} is a file; give a folder for the inspection outputs"
+        raise InputError(msg)
+    return out
+
+
+class _Staging:
+    """A staging folder beside ``out``, removed whatever happens."""
+
+    def __init__(self, out: Path) -> None:
+        self.out = out
+
+    def __enter__(self) -> Path:
+        self.out.parent.mkdir(parents=True, exist_ok=True)
+        self.path = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.partial-", dir=self.out.parent))
+        return self.path
+
+    def __exit__(self, *exc: object) -> None:
+        shutil.rmtree(self.path, ignore_errors=True)
+
+
+def _map(
+    recording_path: Path | str,
+    rig: Rig,
+    staging: Path,
+    cfg: InspectConfig,
+    progress: InspectProgress | None,
+) -> Any:
+    from anomap.mapping.run import run_mapping
+
+    return run_mapping(
+        recording_path, rig, staging / "mapping", config=cfg.mapping, progress=progress
+    )
+
+
+def _read_map(staging: Path) -> Any:
+    from anomap.io.pointcloud import read_point_cloud
+
+    return read_point_cloud(staging / "mapping" / "map.ply")
+
+
+def _records(recording: Any, topic: str) -> Iterator[Any]:
+    from anomap.core.records import ImageRecord
+
+    for message in recording.messages([topic]):
+        if isinstance(message.record, ImageRecord):
+            yield message.record
+
+
+def _sensor(resolution: Any, kind: str) -> Any:
+    usable = [s for s in resolution.sensors if s.kind == kind and s.found and s.count > 0]
+    return usable[0] if usable else None
+
+
+def _label(
+    recording: Any,
+    resolution: Any,
+    rig: Rig,
+    kind: str,
+    mapped: Any,
+    cloud: Any,
+    cfg: InspectConfig,
+    progress: InspectProgress | None,
+) -> Labels | None:
+    """Every frame of the ``kind`` camera projected onto the map, fused per point
+    (:func:`anomap.labeling.label_stream`); for the acoustic camera also its views (pose and SPL
+    image per frame) for source triangulation and the reflection test."""
+    from anomap.core.trajectory import interpolate_poses
+    from anomap.fusion.reflections import AcousticView
+    from anomap.labeling import image_values, label_stream
+
+    sensor = _sensor(resolution, kind)
+    if sensor is None:
+        return None
+    units = rig.sensors[sensor.name].units
+    report = None if progress is None else (lambda d, t: progress(kind, d, t))
+    voxel = cfg.acoustic_voxel_m if kind == "acoustic" else cfg.thermal_voxel_m
+    points, expand = _subsample(cloud.positions, voxel)
+    fused = label_stream(
+        recording,
+        resolution,
+        mapped.trajectory,
+        points,
+        sensor=sensor.name,
+        config=cfg.acoustic_labeling if kind == "acoustic" else cfg.labeling,
+        units=units,
+        progress=report,
+    )
+    scalar = fused.scalar
+    assert scalar is not None  # thermal and acoustic cameras give scalars
+    stamps = fused.frame_stamps_ns
+    T_map_base, _ = interpolate_poses(mapped.trajectory, stamps)
+    T_map_cam = T_map_base @ sensor.T_base_sensor
+    frames = [Frame(k, int(t), T_map_cam[k]) for k, t in enumerate(stamps)]
+    views: list[Any] = []
+    if kind == "acoustic" and len(frames):
+        by_stamp = {f.stamp_ns: f for f in frames}
+        for image in _records(recording, sensor.topic):
+            f = by_stamp.get(image.stamp_ns)
+            if f is not None:
+                spl = image_values(image, kind="acoustic", units=units)
+                views.append(AcousticView(f.index, f.T_map_cam, sensor.camera, spl_db=spl))
+    return Labels(
+        modality=kind,
+        sensor=sensor,
+        max=scalar.max[expand],
+        mean=scalar.mean[expand],
+        count=scalar.count[expand].astype(np.int64),
+        frame_of_max=scalar.max_frame[expand].astype(np.int64),
+        frames=frames,
+        views=views,
+        skipped=fused.frames_read - fused.frames_used,
+        units=units or "",
+    )
+
+
+def _subsample(points: FloatArray, voxel_m: float | None) -> tuple[FloatArray, NDArray[np.int64]]:
+    """One point per ``voxel_m`` voxel (the first in it) and, per map point, its voxel's index;
+    None: the map itself."""
+    if voxel_m is None or points.shape[0] == 0:
+        return points, np.arange(points.shape[0], dtype=np.int64)
+    ijk = np.floor(points / voxel_m).astype(np.int64)
+    _, first, inverse = np.unique(ijk, axis=0, return_index=True, return_inverse=True)
+    return points[first], np.asarray(inverse, dtype=np.int64).reshape(-1)
+
+
+def _fuse(cloud: Any, thermal: Labels | None, acoustic: Labels | None, cfg: FusionConfig) -> Any:
+    from anomap.fusion import ModalityValues, fuse
+
+    def values(labels: Labels | None) -> ModalityValues | None:
+        if labels is None:
+            return None
+        return ModalityValues(labels.max, labels.mean, labels.count, labels.frame_of_max)
+
+    return fuse(
+        cloud.positions,
+        thermal=values(thermal),
+        acoustic=values(acoustic),
+        acoustic_views=acoustic.views if acoustic is not None else (),
+        config=cfg,
+    )
+
+
+def _write_map(staging: Path, cloud: Any, fused: Any) -> None:
+    from anomap.core.pointcloud import PointCloud
+    from anomap.io.pointcloud import write_point_cloud
+
+    fields = {k: v for k, v in cloud.fields.items() if k not in fused.fields}
+    fields.update(fused.fields)
+    write_point_cloud(staging / "map.ply", PointCloud(cloud.positions, fields))
+    for name in ("trajectory.tum", "quality.json"):
+        (staging / "mapping" / name).replace(staging / name)
+
+
+def _write_findings(staging: Path, fused: Any) -> None:
+    from anomap.io.findings import write_findings
+
+    write_findings(staging, fused.to_json())
+
+
+def _write_config(staging: Path, cfg: InspectConfig, mapping: MapJobConfig) -> None:
+    from anomap.config.loading import save_yaml
+
+    resolved = cfg.model_copy(update={"mapping": mapping})
+    save_yaml(
+        staging / "config.resolved.yaml",
+        resolved.model_dump(mode="json"),
+        header="# anomap inspect: the configuration this inspection ran with, defaults filled in",
+    )
+
+
+def _report(
+    staging: Path,
+    recording: Any,
+    cloud: Any,
+    mapped: Any,
+    fused: Any,
+    thermal: Labels | None,
+    acoustic: Labels | None,
+    cfg: InspectConfig,
+    clock: _Clock,
+    started: float,
+) -> Path:
+    from anomap.report import build_report
+
+    return build_report(
+        staging / "report.html",
+        recording=recording,
+        points=cloud.positions,
+        fused=fused,
+        trajectory=mapped.trajectory,
+        labels={m.modality: m for m in (thermal, acoustic) if m is not None},
+        config=cfg.report,
+        summary=[
+            ("recording", str(getattr(recording, "path", ""))),
+            ("recording duration", f"{mapped.recording_duration_s:.1f} s"),
+            ("map points", f"{len(cloud)}"),
+            ("poses", f"{len(mapped.trajectory)} ({mapped.quality['run']['poses']})"),
+            ("stage seconds", ", ".join(f"{k} {v:.1f}" for k, v in clock.laps.items())),
+            ("processing so far", f"{time.perf_counter() - started:.1f} s"),
+        ],
+    )
+
+
+def _move_in(staging: Path, out: Path) -> None:
+    out.mkdir(exist_ok=True)
+    for name in OUTPUT_FILES:
+        (staging / name).replace(out / name)
