@@ -41,6 +41,8 @@ bench: setup
 	$(BIN)/python bench/bench_sim.py --duration 5
 	$(BIN)/python bench/bench_align.py
 	$(BIN)/python bench/bench_mapping.py --loop-m 25
+	$(BIN)/python bench/bench_labeling.py
+	$(BIN)/python bench/bench_inspect.py --duration 60
 
 clean:
 	rm -rf build .pytest_cache .mypy_cache .ruff_cache
