@@ -97,6 +97,7 @@ from numpy.typing import NDArray
 from anomap.errors import InputError
 from anomap.sim import geometry as geo
 from anomap.sim.scene import Defect, FaultTruth, Material, Scene, SceneObject, SurfacePatch
+from anomap.sim.scenes._params import check_faults, resolve_params
 
 FloatArray = NDArray[np.float64]
 
@@ -525,31 +526,12 @@ def _contrasts(p: FacadeParams, t_in: float, t_out: float) -> dict[str, float]:
 
 
 def _resolve_params(params: FacadeParams | Mapping[str, Any] | None) -> FacadeParams:
-    if params is None:
-        return FacadeParams()
-    if isinstance(params, FacadeParams):
-        return params
-    names = {f.name for f in dataclasses.fields(FacadeParams)}
-    unknown = sorted(set(params) - names)
-    if unknown:
-        msg = (
-            f"facade: unknown parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(names))}"
-        )
-        raise InputError(msg)
-    values: dict[str, Any] = {
-        k: tuple(map(tuple, v)) if k == "baseline_defects" else v for k, v in params.items()
-    }
-    values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
-    return dataclasses.replace(FacadeParams(), **values)
+    convert = {"baseline_defects": lambda v: tuple(map(tuple, v))}
+    return resolve_params(FacadeParams, params, scene="facade", convert=convert)
 
 
 def _check_faults(faults: Sequence[str]) -> None:
-    for kind in faults:
-        if kind not in FAULT_KINDS:
-            msg = (
-                f"facade has no fault kind {kind!r}; its fault kinds are: {', '.join(FAULT_KINDS)}"
-            )
-            raise InputError(msg)
+    check_faults(faults, FAULT_KINDS, scene="facade")
 
 
 def _center(mesh: geo.Mesh) -> list[float]:

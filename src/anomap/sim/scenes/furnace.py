@@ -69,6 +69,7 @@ from numpy.typing import NDArray
 from anomap.errors import InputError
 from anomap.sim import geometry as geo
 from anomap.sim.scene import Defect, FaultTruth, Material, Scene, SceneObject, SurfacePatch
+from anomap.sim.scenes._params import check_faults, resolve_params
 
 FloatArray = NDArray[np.float64]
 
@@ -186,43 +187,11 @@ def _list(a: Any) -> list[float]:
 
 
 def _resolve_params(params: FurnaceParams | Mapping[str, Any] | None) -> FurnaceParams:
-    """``params`` as FurnaceParams: None gives the defaults; a mapping (such as
-    ``metadata["params"]`` read back from JSON) overrides them, lists becoming tuples."""
-    if params is None:
-        return FurnaceParams()
-    if isinstance(params, FurnaceParams):
-        return params
-    names = {f.name for f in dataclasses.fields(FurnaceParams)}
-    unknown = sorted(set(params) - names)
-    if unknown:
-        msg = (
-            f"{NAME}: unknown parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(names))}"
-        )
-        raise InputError(msg)
-    values: dict[str, Any] = {}
-    for key, value in params.items():
-        if isinstance(value, list):
-            value = tuple(tuple(x) if isinstance(x, list) else x for x in value)
-        values[key] = value
-    try:
-        return dataclasses.replace(FurnaceParams(), **values)
-    except TypeError as err:
-        msg = f"{NAME}: bad parameters: {err}"
-        raise InputError(msg) from err
+    return resolve_params(FurnaceParams, params, scene=NAME)
 
 
 def _check_faults(faults: Sequence[str]) -> None:
-    if isinstance(faults, str):
-        msg = (
-            f"faults must be a sequence of fault kinds, not the string {faults!r}: use [{faults!r}]"
-        )
-        raise InputError(msg)
-    for kind in faults:
-        if kind not in FAULT_KINDS:
-            msg = (
-                f"scene {NAME!r} cannot inject fault {kind!r}; use one of {', '.join(FAULT_KINDS)}"
-            )
-            raise InputError(msg)
+    check_faults(faults, FAULT_KINDS, scene=NAME)
 
 
 def bulge_profile(s: Any) -> FloatArray:

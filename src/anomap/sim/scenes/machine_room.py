@@ -75,6 +75,7 @@ from numpy.typing import NDArray
 from anomap.errors import InputError
 from anomap.sim import geometry as geo
 from anomap.sim.scene import AcousticSource, FaultTruth, Material, Scene, SceneObject, SurfacePatch
+from anomap.sim.scenes._params import check_faults, resolve_params
 
 FloatArray = NDArray[np.float64]
 
@@ -216,43 +217,11 @@ def _site(
 
 
 def _resolve_params(params: MachineRoomParams | Mapping[str, Any] | None) -> MachineRoomParams:
-    """``params`` as MachineRoomParams: None gives the defaults; a mapping (such as
-    ``metadata["params"]`` read back from JSON) overrides them, lists becoming tuples."""
-    if params is None:
-        return MachineRoomParams()
-    if isinstance(params, MachineRoomParams):
-        return params
-    names = {f.name for f in dataclasses.fields(MachineRoomParams)}
-    unknown = sorted(set(params) - names)
-    if unknown:
-        msg = (
-            f"{NAME}: unknown parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(names))}"
-        )
-        raise InputError(msg)
-    values: dict[str, Any] = {}
-    for key, value in params.items():
-        if isinstance(value, list):
-            value = tuple(tuple(x) if isinstance(x, list) else x for x in value)
-        values[key] = value
-    try:
-        return dataclasses.replace(MachineRoomParams(), **values)
-    except TypeError as err:
-        msg = f"{NAME}: bad parameters: {err}"
-        raise InputError(msg) from err
+    return resolve_params(MachineRoomParams, params, scene=NAME)
 
 
 def _check_faults(faults: Sequence[str]) -> None:
-    if isinstance(faults, str):
-        msg = (
-            f"faults must be a sequence of fault kinds, not the string {faults!r}: use [{faults!r}]"
-        )
-        raise InputError(msg)
-    for kind in faults:
-        if kind not in FAULT_KINDS:
-            msg = (
-                f"scene {NAME!r} cannot inject fault {kind!r}; use one of {', '.join(FAULT_KINDS)}"
-            )
-            raise InputError(msg)
+    check_faults(faults, FAULT_KINDS, scene=NAME)
 
 
 def _legs(

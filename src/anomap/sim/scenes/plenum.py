@@ -74,6 +74,7 @@ from numpy.typing import NDArray
 from anomap.errors import InputError
 from anomap.sim import geometry as geo
 from anomap.sim.scene import FaultTruth, Material, Scene, SceneObject, SurfacePatch
+from anomap.sim.scenes._params import check_faults, resolve_params
 
 FloatArray = NDArray[np.float64]
 
@@ -332,47 +333,15 @@ def _list(a: Any) -> list[float]:
 
 
 def _resolve_params(params: PlenumParams | Mapping[str, Any] | None) -> PlenumParams:
-    """``params`` as PlenumParams: None gives the defaults; a mapping (such as
-    ``metadata["params"]`` read back from JSON) overrides them, lists becoming tuples."""
-    if params is None:
-        return PlenumParams()
-    if isinstance(params, PlenumParams):
-        return params
-    names = {f.name for f in dataclasses.fields(PlenumParams)}
-    unknown = sorted(set(params) - names)
-    if unknown:
-        msg = (
-            f"{NAME}: unknown parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(names))}"
-        )
-        raise InputError(msg)
-    values: dict[str, Any] = {}
-    try:
-        for key, value in params.items():
-            if key == "pipes":
-                value = tuple(x if isinstance(x, PipeRun) else PipeRun(**x) for x in value)
-            elif key == "ducts":
-                value = tuple(x if isinstance(x, DuctRun) else DuctRun(**x) for x in value)
-            elif isinstance(value, list):
-                value = tuple(tuple(x) if isinstance(x, list) else x for x in value)
-            values[key] = value
-        return dataclasses.replace(PlenumParams(), **values)
-    except TypeError as err:
-        msg = f"{NAME}: bad parameters: {err}"
-        raise InputError(msg) from err
+    convert = {
+        "pipes": lambda v: tuple(x if isinstance(x, PipeRun) else PipeRun(**x) for x in v),
+        "ducts": lambda v: tuple(x if isinstance(x, DuctRun) else DuctRun(**x) for x in v),
+    }
+    return resolve_params(PlenumParams, params, scene=NAME, convert=convert)
 
 
 def _check_faults(faults: Sequence[str]) -> None:
-    if isinstance(faults, str):
-        msg = (
-            f"faults must be a sequence of fault kinds, not the string {faults!r}: use [{faults!r}]"
-        )
-        raise InputError(msg)
-    for kind in faults:
-        if kind not in FAULT_KINDS:
-            msg = (
-                f"scene {NAME!r} cannot inject fault {kind!r}; use one of {', '.join(FAULT_KINDS)}"
-            )
-            raise InputError(msg)
+    check_faults(faults, FAULT_KINDS, scene=NAME)
 
 
 # --------------------------------------------------------------------------------------------

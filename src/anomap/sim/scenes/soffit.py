@@ -98,6 +98,7 @@ from numpy.typing import NDArray
 from anomap.errors import InputError
 from anomap.sim import geometry as geo
 from anomap.sim.scene import Defect, FaultTruth, Material, Scene, SceneObject, SurfacePatch
+from anomap.sim.scenes._params import check_faults, resolve_params
 
 FloatArray = NDArray[np.float64]
 Rect = tuple[float, float, float, float]  # x0, x1, y0, y1 (or s0, s1, t0, t1 on a face)
@@ -806,28 +807,11 @@ def _place_crack(
 
 
 def _resolve_params(params: SoffitParams | Mapping[str, Any] | None) -> SoffitParams:
-    if params is None:
-        return SoffitParams()
-    if isinstance(params, SoffitParams):
-        return params
-    names = {f.name for f in dataclasses.fields(SoffitParams)}
-    unknown = sorted(set(params) - names)
-    if unknown:
-        msg = (
-            f"soffit: unknown parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(names))}"
-        )
-        raise InputError(msg)
-    values: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
-    return dataclasses.replace(SoffitParams(), **values)
+    return resolve_params(SoffitParams, params, scene="soffit")
 
 
 def _check(faults: Sequence[str], p: SoffitParams) -> None:
-    for kind in faults:
-        if kind not in FAULT_KINDS:
-            msg = (
-                f"soffit has no fault kind {kind!r}; its fault kinds are: {', '.join(FAULT_KINDS)}"
-            )
-            raise InputError(msg)
+    check_faults(faults, FAULT_KINDS, scene="soffit")
     if p.structure not in ("garage", "bridge"):
         msg = f"soffit: unknown structure {p.structure!r}; use 'garage' or 'bridge'"
         raise InputError(msg)

@@ -163,8 +163,8 @@ def render_rgb(
     else:
         gain = model.gain
     z = noise.result()
-    if z.shape != (n, 3):
-        msg = f"camera {camera.width} x {camera.height} cast {n} pixels"
+    if z.shape != (n, 3):  # cast_camera casts every pixel: width × height rays
+        msg = f"drew noise for {n_pixels} pixels, but the camera cast {n}"
         raise RuntimeError(msg)
     lut = _gamma_lut(model.gamma)
     encoded = np.empty((n, 3), dtype=np.uint8)
