@@ -24,6 +24,11 @@ def atomic_path(path: Path | str, *, suffix: str = "") -> Iterator[Path]:
     tmp = Path(tmp_name)
     try:
         yield tmp
+        # mkstemp makes the file private (0600); an output should get the usual umask mode
+        umask = os.umask(0)
+        os.umask(umask)
+        if tmp.exists():
+            tmp.chmod(0o666 & ~umask)
         tmp.replace(target)
     finally:
         if tmp.exists():
