@@ -8,27 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tests.cli.helpers import assert_one_line_error, run
 from tests.mapping.test_align import RoomPair, other_site, room_inspections
 
-from anomap.cli.main import main
 from anomap.core.pointcloud import PointCloud
 from anomap.io.pointcloud import read_point_cloud, write_point_cloud
 from anomap.mapping.align import alignment_error
-
-
-def run(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    code = main(args)
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def assert_one_line_error(code: int, err: str, expected: str) -> None:
-    assert code == 2
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("anomap: error: ")
-    assert expected in lines[0]
-    assert "Traceback" not in err
 
 
 @pytest.fixture(scope="module")

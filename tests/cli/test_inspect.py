@@ -8,22 +8,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-
-from anomap.cli.main import main
-
-
-def run(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    code = main(args)
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def assert_one_line_error(code: int, err: str, expected: str) -> None:
-    assert code == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("anomap: error: ")
-    assert expected in lines[0]
+from tests.cli.helpers import assert_one_line_error, run
 
 
 @pytest.fixture(scope="module")

@@ -13,23 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from tests.cli.conftest import RIG, digest
-
-from anomap.cli.main import main
-
-
-def run(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    code = main(args)
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def assert_one_line_error(code: int, err: str, expected: str) -> None:
-    assert code == 2
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("anomap: error: ")
-    assert expected in lines[0]
-    assert "Traceback" not in err
+from tests.cli.helpers import assert_one_line_error, run
 
 
 def test_version(capsys: pytest.CaptureFixture[str]) -> None:

@@ -7,16 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tests.cli.helpers import run
 from tests.fusion.test_repeat import five_runs
 
-from anomap.cli.main import main
 from anomap.io.findings import write_findings
-
-
-def run(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    code = main(args)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.fixture

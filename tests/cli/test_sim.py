@@ -7,25 +7,9 @@ import json
 from pathlib import Path
 
 import pytest
-
-from anomap.cli.main import main
+from tests.cli.helpers import assert_one_line_error, run
 
 QUICK = ["--duration", "0.5", "--scale", "0.25"]
-
-
-def run(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    code = main(args)
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def assert_one_line_error(code: int, err: str, expected: str) -> None:
-    assert code == 2
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith("anomap: error: ")
-    assert expected in lines[0]
-    assert "Traceback" not in err
 
 
 @pytest.mark.parametrize(

@@ -71,3 +71,36 @@ def progress_bar(
     finally:
         if task:
             progress.stop()
+
+
+#: What each library stage is called on its progress bar.
+STAGE_TEXT = {
+    "rig": "reading the rig's calibration",
+    "odometry": "odometry",
+    "refinement": "loop closures",
+    "map": "building the map",
+    "thermal": "thermal images onto the map",
+    "acoustic": "acoustic images onto the map",
+}
+
+
+class StageProgress:
+    """One progress bar per stage, for the library's ``(stage, done, total)`` callback."""
+
+    def __init__(self) -> None:
+        self._stage: str | None = None
+        self._stack = contextlib.ExitStack()
+        self._update: Callable[[int, int | None], None] | None = None
+
+    def __call__(self, stage: str, done: int, total: int | None) -> None:
+        if stage != self._stage:
+            self.close()
+            self._stage = stage
+            self._update = self._stack.enter_context(progress_bar(STAGE_TEXT.get(stage, stage)))
+        if self._update is not None:
+            self._update(done, total)
+
+    def close(self) -> None:
+        self._stack.close()
+        self._stack = contextlib.ExitStack()
+        self._update = None

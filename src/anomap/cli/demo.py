@@ -29,10 +29,10 @@ def demo(
 ) -> None:
     """Simulate the machine room (a quadruped with LiDAR, thermal and acoustic cameras), then
     run ``anomap inspect`` on the recording and print where its report.html is."""
-    from anomap.cli.inspect import _StageProgress
+    from anomap.cli.common import StageProgress
     from anomap.demo import run_demo
 
-    stages = _StageProgress()
+    stages = StageProgress()
     try:
         with progress_bar("simulating") as progress:
             result = run_demo(

@@ -2,45 +2,12 @@
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-from anomap.cli.common import progress_bar
-
-_STAGE_TEXT = {
-    "rig": "reading the rig's calibration",
-    "odometry": "odometry",
-    "refinement": "loop closures",
-    "map": "building the map",
-    "thermal": "thermal images onto the map",
-    "acoustic": "acoustic images onto the map",
-}
-
-
-class _StageProgress:
-    """One progress bar per stage, for the library's ``(stage, done, total)``."""
-
-    def __init__(self) -> None:
-        self._stage: str | None = None
-        self._stack = contextlib.ExitStack()
-        self._update: Callable[[int, int | None], None] | None = None
-
-    def __call__(self, stage: str, done: int, total: int | None) -> None:
-        if stage != self._stage:
-            self.close()
-            self._stage = stage
-            self._update = self._stack.enter_context(progress_bar(_STAGE_TEXT.get(stage, stage)))
-        if self._update is not None:
-            self._update(done, total)
-
-    def close(self) -> None:
-        self._stack.close()
-        self._stack = contextlib.ExitStack()
-        self._update = None
+from anomap.cli.common import StageProgress
 
 
 def inspect(
@@ -82,7 +49,7 @@ def inspect(
         data = dict(loaded or {})
         source = str(config)
     job = load_model(InspectConfig, data, source=source, error=InputError)
-    stages = _StageProgress()
+    stages = StageProgress()
     try:
         result = run_inspection(recording, rig, out, config=job, progress=stages)
     finally:

@@ -2,43 +2,12 @@
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-from anomap.cli.common import progress_bar
-
-_STAGE_TEXT = {
-    "rig": "reading the rig's calibration",
-    "odometry": "odometry",
-    "refinement": "loop closures",
-    "map": "building the map",
-}
-
-
-class _StageProgress:
-    """One progress bar per mapping stage, for the library's ``(stage, done, total)``."""
-
-    def __init__(self) -> None:
-        self._stage: str | None = None
-        self._stack = contextlib.ExitStack()
-        self._update: Callable[[int, int | None], None] | None = None
-
-    def __call__(self, stage: str, done: int, total: int | None) -> None:
-        if stage != self._stage:
-            self.close()
-            self._stage = stage
-            self._update = self._stack.enter_context(progress_bar(_STAGE_TEXT.get(stage, stage)))
-        if self._update is not None:
-            self._update(done, total)
-
-    def close(self) -> None:
-        self._stack.close()
-        self._stack = contextlib.ExitStack()
-        self._update = None
+from anomap.cli.common import StageProgress
 
 
 def map_(
@@ -92,7 +61,7 @@ def map_(
     if poses != "auto" or "poses" not in data:
         data["poses"] = poses  # an explicit --poses wins over the file's
     job = load_model(MapJobConfig, data, source=source, error=InputError)
-    stages = _StageProgress()
+    stages = StageProgress()
     try:
         result = run_mapping(recording, rig, out, config=job, truth_path=truth, progress=stages)
     finally:
