@@ -31,6 +31,7 @@ def render(
     *,
     box_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
     bar: bool = False,
+    flat_bar: bool = False,
     leak_c: float = 0.0,
     ambient_c: float = 24.0,
     humidity: float = 0.5,
@@ -41,6 +42,8 @@ def render(
     """One capture, camera at the map origin looking along +z (optical frame = map frame
     unless T_map_cam is given): wall at z = 3 m, floor plate y = 0.6 m (below), a 0.5 m box
     centred at (0, 0, 2) moved by ``box_offset_m``; ``bar``: a foreign bar at (0.6, 0.3, 2.2);
+    ``flat_bar``: a 25 mm thick foreign plate lying on the wall at (-0.6, -0.3) (the seed's
+    "extra steel bars" on a tile: within any depth tolerance of the surface it rests on);
     ``leak_c``: the box's left half that much colder."""
     cam = camera()
     rays = pixel_rays_z1(cam)
@@ -77,6 +80,11 @@ def render(
         bc, bs = np.array([0.6, 0.3, 2.2]), np.array([0.4, 0.12, 0.12])
         for p, axis, _ in _box_faces(bc, bs):
             bounds = tuple((bc[a] - bs[a] / 2, bc[a] + bs[a] / 2) for a in range(3))
+            hit_plane(axis, float(p[axis]), BAR_ID, bounds)
+    if flat_bar:
+        fc, fs = np.array([-0.6, -0.3, 3.0 - 0.0125]), np.array([0.6, 0.12, 0.025])
+        for p, axis, _ in _box_faces(fc, fs):
+            bounds = tuple((fc[a] - fs[a] / 2, fc[a] + fs[a] / 2) for a in range(3))
             hit_plane(axis, float(p[axis]), BAR_ID, bounds)
     # z-depth in the camera frame = ray parameter (rays have z = 1 in the camera frame)
     depth = depth_t.astype(np.float32)

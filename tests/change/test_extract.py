@@ -66,6 +66,16 @@ def test_foreign_object_is_missing_in_the_baselines(baselines: list) -> None:
     assert sf.features.eta == pytest.approx(1.0 / n)
 
 
+def test_foreign_bar_lying_on_a_surface_is_missing_in_the_baselines(baselines: list) -> None:
+    # its points are within the depth tolerance of the wall it lies on, so they vote for the
+    # wall; with one labeller for all inspections, its id never seen in a baseline decides
+    test = prepare_inspection(_inspection(11, flat_bar=True), CFG)
+    assert BAR_ID in test.objects
+    assert all(BAR_ID not in b.present_ids for b in baselines)
+    fv = sample_features(test, baselines, CFG).features
+    assert fv.eta == pytest.approx(1.0 / fv.n_objects)
+
+
 def test_leak_cools_the_object_against_its_ring(baselines: list) -> None:
     test = prepare_inspection(_inspection(10, leak_c=-3.0), CFG)
     fv = sample_features(test, baselines, CFG).features

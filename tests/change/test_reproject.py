@@ -16,8 +16,10 @@ from anomap.change.reproject import (
     view_grid,
 )
 
-W, H = 160, 120
-K = np.array([[120.0, 0.0, (W - 1) / 2], [0.0, 120.0, (H - 1) / 2], [0.0, 0.0, 1.0]])
+# the L515's depth camera (640 x 480, 70 degrees across): a 3 cm patch at 2 m holds ~10
+# pixels of the stride-2 view grid, as in the plenum
+W, H = 640, 480
+K = np.array([[457.0, 0.0, (W - 1) / 2], [0.0, 457.0, (H - 1) / 2], [0.0, 0.0, 1.0]])
 
 
 def _rays() -> np.ndarray:
@@ -32,11 +34,14 @@ def _wall(
     shift_x_m: float = 0.0,
     patch_c: float = 0.0,
     box_m: float = 0.0,
+    warm_from_x_m: float | None = None,
     seed: int = 0,
 ) -> ViewGrid:
     """A wall at z = 2 m (id 1, 22 °C plus pixel noise), the camera shifted by ``shift_x_m``
     along x; ``patch_c``: a 10 cm square at (0.2, 0, 2) that much colder; ``box_m``: a
-    foreign box of that side 20 cm in front of the wall at (-0.3, 0) (id 2)."""
+    foreign box of that side 20 cm in front of the wall at (-0.3, 0) (id 2);
+    ``warm_from_x_m``: the wall 3 °C warmer from there on (a heated band; where its edge lands
+    depends on the thermal camera's registration)."""
     rng = np.random.default_rng(seed)
     rays = _rays()
     depth = np.full(H * W, 2.0)
@@ -45,6 +50,8 @@ def _wall(
     thermal = 22.0 + rng.normal(0, 0.02, H * W)
     inside = (np.abs(x - 0.2) < 0.05) & (np.abs(y) < 0.05)
     thermal[inside] += patch_c
+    if warm_from_x_m is not None:
+        thermal[x >= warm_from_x_m] += 3.0
     mask = np.ones(H * W, dtype=np.int32)
     if box_m > 0:
         xb = rays[:, 0] * 1.8 + shift_x_m
@@ -98,7 +105,7 @@ def test_a_cold_patch_is_measured_at_its_contrast() -> None:
     normal = view_changes([_wall(seed=9)], bases, T)
     wet = view_changes([_wall(patch_c=-1.5, seed=9)], bases, T)
     assert normal.cold_patch_c > -0.1
-    # a 5 cm patch inside the 10 cm square: the full contrast
+    # 3 cm patches inside the 10 cm square: the full contrast
     assert -1.7 < wet.cold_patch_c < -1.3
     assert normal.near_area_m2 == 0.0
 
@@ -118,3 +125,27 @@ def test_history_floor_cancels_what_the_baselines_show_among_themselves() -> Non
     # as cold as the history: nothing; colder than it: the excess
     assert cold_patch_excess({1: -0.9, 2: -0.1}, floor) == 0.0
     assert cold_patch_excess({1: -0.9, 2: -1.6, 3: -0.2}, floor) == pytest.approx(-1.5)
+
+
+def test_a_thermal_edge_registered_a_pixel_or_two_off_is_no_cold_patch() -> None:
+    # every baseline puts the warm band's edge 1.5 cm (2 view pixels at 2 m) left of the
+    # test's: compared pixel by pixel, that strip of the test reads 3 °C colder than all
+    bases = [[_wall(shift_x_m=s, warm_from_x_m=0.3, seed=i)] for i, s in enumerate((0.02, 0.0))]
+    test = [_wall(warm_from_x_m=0.315, seed=9)]
+    T = [np.eye(4)] * 2
+    assert view_changes(test, bases, T, shift_px=0).cold_patch_c < -1.0
+    assert view_changes(test, bases, T).cold_patch_c > -0.15
+    # a real cold patch next to the same edge is still measured
+    wet = [_wall(warm_from_x_m=0.315, patch_c=-1.5, seed=9)]
+    assert view_changes(wet, bases, T).cold_patch_c < -1.2
+
+
+def test_a_cold_spot_seen_by_one_baseline_only_is_not_judged() -> None:
+    # two baselines, one of which does not see the wall's right part: there the test is
+    # compared with one baseline only, which outvotes nothing
+    bases = [[_wall(seed=1)], [_wall(shift_x_m=-1.3, seed=2)]]
+    T = [np.eye(4)] * 2
+    wet = view_changes([_wall(patch_c=-1.5, seed=9)], bases, T)
+    seen = view_changes([_wall(patch_c=-1.5, seed=9)], [[_wall(seed=1)], [_wall(seed=2)]], T)
+    assert seen.cold_patch_c < -1.2
+    assert wet.cold_patch_c > -0.15

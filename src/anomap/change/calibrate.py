@@ -36,6 +36,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from anomap.core.transforms import transform_points
 from anomap.errors import CalibrationError, InputError
 
 FloatArray = NDArray[np.float64]
@@ -284,7 +285,7 @@ def depth_in_color_mask(
     # depth images hold z along the optical axis (REP 118), not the range
     pts = rays / rays[:, 2:3] * z[:, None]
     T = np.asarray(T_color_depth, dtype=np.float64)
-    pc = pts @ T[:3, :3].T + T[:3, 3]
+    pc = transform_points(T, pts)
     uv, valid = color_camera.project(pc)
     uv_i = np.rint(uv[valid]).astype(np.int64)
     zc = pc[valid, 2]

@@ -70,7 +70,13 @@ ANOMAP_VARIANTS: dict[str, tuple[str, ...]] = {
     ),
 }
 
-_GEOMETRY = {"eta", "delta_d_excess_m", "delta_h_m", "view_near_area_m2", "view_far_area_m2"}
+_GEOMETRY = {
+    "eta",
+    "delta_d_excess_m",
+    "delta_h_m",
+    "view_near_area_m2",
+    "view_far_area_m2",
+}
 
 
 def _heads(names: tuple[str, ...]) -> dict[str, tuple[str, ...]]:
@@ -119,8 +125,13 @@ class SegmenterConfig(_Model):
     """``imported``: instance masks given with the captures (the simulator's truth masks, or
     a detector's through anomap.detect); ``geometric``: the built-in depth segmenter (large
     planes removed with RANSAC, the rest clustered with DBSCAN). SAM3 is not bundled."""
-    min_pixels: Annotated[int, Field(ge=1)] = 150
-    """Instances with fewer depth pixels in a capture are dropped from it (ours)."""
+    min_pixels: Annotated[int, Field(ge=1)] = 50
+    """Instances with fewer depth pixels in a capture are dropped from it (ours: a 25 mm bar
+    left on a tile, the seed's "foreign objects", shows 50-400 pixels in a view at 2-3 m)."""
+    presence_pixels: Annotated[int, Field(ge=1)] = 5
+    """An imported id with at least this many pixels in any of a baseline's captures was
+    there, however little of it was seen (ours: the hysteresis to ``min_pixels``, so an object
+    that the test sees a little more of than a baseline is not 'new')."""
     ignore_labels: tuple[str, ...] = ("floor",)
     """Object classes never judged (imported masks with a class table): the room's floor is
     below the ceiling and only seen through the opening."""
@@ -264,9 +275,26 @@ class FeatureConfig(_Model):
     """A view pixel is nearer / farther when its depth differs from every baseline's by more
     than tolerance + rel x depth (ours: ~3 sigma of the L515's depth noise plus a pixel's
     reprojection error at occlusion edges)."""
-    view_patch_m: Annotated[float, Field(gt=0)] = 0.05
-    """Side of the thermal patches of the per-view maps (ours: the seed's partial wetting,
-    "small droplets covered a specific section", Sec. 2.2; 5-10 cm in the simulator)."""
+    view_patch_m: Annotated[float, Field(gt=0)] = 0.03
+    """Side of the thermal patches of the per-view maps, on the surface (ours: the seed's
+    partial wetting, "small droplets covered a specific section", Sec. 2.2; 10-20 cm across
+    in the simulator, of which a beam flange seen at a grazing angle shows a strip a few
+    centimetres wide)."""
+    view_patch_min_pixels: Annotated[int, Field(ge=1)] = 4
+    """Fewest view pixels of a patch (ours: a 3 cm patch at 3 m holds ~5 on a facing
+    surface)."""
+    view_pixel_clip_c: Annotated[float, Field(gt=0)] = 3.0
+    """Each pixel's relative change is clipped to this before the patch mean (ours: a pixel
+    whose thermal sample lies on a neighbouring hot or chilled member, by parallax, moves its
+    patch by at most this over ``view_patch_min_pixels``; a wet patch is smooth)."""
+    view_shift_px: Annotated[int, Field(ge=0)] = 2
+    """A test pixel is compared with the coldest baseline value within this many view pixels
+    (ours: the thermal-to-depth registration moves by a pixel or two between poses where the
+    depth is borrowed or at occlusion edges; 0 compares pixel with pixel)."""
+    view_edge_contrast_c: Annotated[float, Field(gt=0)] = 0.3
+    """A test pixel within ``view_shift_px`` of another member this much colder than its own
+    object is not compared (ours: parallax puts a few pixels of the colder member's
+    temperature on it; 6 NETD of the Lepton)."""
     view_passive_range_c: Annotated[float, Field(gt=0)] = 4.0
     """View pixels whose baseline temperature is further than this from the view's median are
     hot (or chilled) equipment and not the reference of the relative thermal change (ours)."""
@@ -292,6 +320,12 @@ class ClassifierConfig(_Model):
     """Sec. 3: "full-batch gradient descent for 400 epochs. No early stopping"."""
     alpha: Annotated[float, Field(ge=0)] = 1e-4
     """L2 penalty (scikit-learn's default; the seed names none)."""
+    score_clip: Annotated[float, Field(gt=0)] | None = 3.0
+    """The quantile transform's normal scores are clipped to +- this (ours; None: not
+    clipped). With 58 training samples the extreme ranks map to +-5.2 sigma and the next to
+    +-2.1; unclipped, a test value beyond the training range took the class of the most
+    extreme training sample (normal samples with the smallest distances of all read as
+    deformed). Cross-validated on the train split: deformation F1 0.950 -> 0.961."""
     threshold: Annotated[float, Field(gt=0, lt=1)] = 0.5
     """Probability above which a fault is declared."""
     feature_set: FeatureSet = "anomap"

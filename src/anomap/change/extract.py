@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -44,10 +45,10 @@ from anomap.change.features import (
     nn_distances,
     point_spacing_m,
     ring_contrast,
-    spot_contrast,
     subsample,
 )
 from anomap.change.reproject import (
+    ViewChange,
     ViewGrid,
     cold_patch_excess,
     history_floor,
@@ -90,6 +91,32 @@ class ObjectData:
     label: str = ""
     _tree: Any = field(default=None, repr=False)
     _spacing_m: float | None = field(default=None, repr=False)
+    _queries: dict[int, FloatArray] = field(default_factory=dict, repr=False)
+    _spots: FloatArray | None = field(default=None, repr=False)
+
+    def query_points(self, max_points: int) -> FloatArray:
+        """The fixed subset of the points whose distances are looked up (features.subsample;
+        kept: a baseline's object is queried by every sample, a test's by every baseline)."""
+        if max_points not in self._queries:
+            self._queries[max_points] = subsample(self.points, max_points=max_points)
+        return self._queries[max_points]
+
+    def spot_points(self, max_points: int) -> FloatArray:
+        """(K, 4) points with a local departure and that departure (a fixed subset), kept."""
+        if self._spots is None:
+            ok = np.isfinite(self.departure_c)
+            self._spots = subsample(
+                np.column_stack([self.points[ok], self.departure_c[ok]]), max_points=max_points
+            )
+        return self._spots
+
+    def pixel_percentile_c(self, percentile: float) -> float:
+        """The ``percentile`` of the object's finite pixel temperatures, °C (NaN: none), kept."""
+        key = -1 - round(percentile * 1000)
+        if key not in self._queries:
+            t = self.pixel_temperatures_c[np.isfinite(self.pixel_temperatures_c)]
+            self._queries[key] = np.array(np.percentile(t, percentile) if t.size else np.nan)
+        return float(self._queries[key])
 
     def spacing_m(self) -> float:
         if self._spacing_m is None:
@@ -114,16 +141,19 @@ class PreparedInspection:
     objects: dict[int, ObjectData]
     temperature_c: float
     humidity: float
+    present_ids: frozenset[int] = frozenset()
+    """Imported instance ids with ``SegmenterConfig.presence_pixels`` in any capture, before
+    the small instances were dropped (empty for the geometric segmenter's per-capture ids)."""
     views: list[ViewGrid] = field(default_factory=list, repr=False)
     """The captures on the per-view grid (anomap.change.reproject), when computed."""
     pair_cache: dict[tuple[int, int, int], float] = field(default_factory=dict, repr=False)
-    view_floor_cache: dict[tuple[str, ...], dict[int, float]] = field(
-        default_factory=dict, repr=False
-    )
-    """Per object, this baseline's coldest view patch against the other baselines (by their
-    names), kept across samples (anomap.change.reproject.history_floor)."""
     """Percentile distances of this baseline's objects to other baselines' (by the other
-    baseline's index and the two ids), kept across samples: they do not depend on the test."""
+    baseline's index and the two ids), kept across samples: they do not depend on the
+    test."""
+    view_floor_cache: dict[tuple[str, ...], ViewChange] = field(default_factory=dict, repr=False)
+    """This baseline's view changes against the other baselines (by their names): per object
+    its coldest patch, kept across samples
+    (anomap.change.reproject.history_floor)."""
 
 
 # --- preparation ---------------------------------------------------------------------------------
@@ -206,7 +236,12 @@ def prepare_inspection(
     pixel_t: dict[int, list[FloatArray]] = {}
     coldest: dict[int, list[float]] = {}
     labels: dict[int, str] = {}
+    present: set[int] = set()
     for k, cap in enumerate(captures):
+        if not geometric and cap.instance_mask is not None:
+            n_k = np.bincount(np.maximum(cap.instance_mask.reshape(-1), 0))
+            n_k[0] = 0
+            present.update(np.flatnonzero(n_k >= cfg.segmenter.presence_pixels).tolist())
         c = segment_capture(cap, cfg.segmenter)
         mask = c.instance_mask
         assert mask is not None
@@ -315,6 +350,7 @@ def prepare_inspection(
         objects=objects,
         temperature_c=float(np.nanmean(temps_e)) if np.isfinite(temps_e).any() else math.nan,
         humidity=float(np.nanmean(hums_e)) if np.isfinite(hums_e).any() else math.nan,
+        present_ids=frozenset(present),
         views=views,
     )
 
@@ -378,10 +414,8 @@ def _compare_object(
         and min(n_a, n_b) / max(n_a, n_b, 1) >= fc.min_density_ratio
         and max(obj.spacing_m(), base.spacing_m()) <= fc.max_spacing_m
     )
-    qa = subsample(obj.points, max_points=fc.max_query_points)
-    qa_moved = transform_points(T, qa)
-    qb = subsample(base.points, max_points=fc.max_query_points)
-    qb_back = transform_points(T_inv, qb)
+    qa_moved = transform_points(T, obj.query_points(fc.max_query_points))
+    qb_back = transform_points(T_inv, base.query_points(fc.max_query_points))
     dab = nn_distances(qa_moved, base.tree(), max_distance_m=fc.max_distance_m)
     dba = nn_distances(qb_back, obj.tree(), max_distance_m=fc.max_distance_m)
     d = min(
@@ -396,9 +430,7 @@ def _compare_object(
     okd = np.isfinite(obj.departure_c)
     pairs = 0
     if okd.sum() >= fc.min_thermal_points:
-        qd = subsample(
-            np.column_stack([obj.points[okd], obj.departure_c[okd]]), max_points=fc.max_query_points
-        )
+        qd = obj.spot_points(fc.max_query_points)
         moved = transform_points(T, qd[:, :3])
         dist, nn = base.tree().query(moved, k=1, distance_upper_bound=fc.spot_radius_m)
         hit = np.isfinite(dist)
@@ -416,7 +448,10 @@ def _compare_object(
     ):
         spot = obj.coldest_spot_c - base.coldest_spot_c
     if min(ta.size, tb.size) >= fc.min_thermal_points:
-        spot_abs = spot_contrast(ta, tb, percentile=fc.spot_percentile, mode="absolute")
+        # features.spot_contrast(ta, tb, mode="absolute"), each side's percentile kept
+        spot_abs = obj.pixel_percentile_c(fc.spot_percentile) - base.pixel_percentile_c(
+            fc.spot_percentile
+        )
     return d, h, spot, spot_abs, judged
 
 
@@ -430,7 +465,7 @@ def _history_excess(
     """Ours: the largest (mean test-to-baseline distance - mean baseline-to-baseline distance)
     of an object, m: how much more the object differs from its history than its history
     differs within itself (sampling, view and noise alike cancel). Needs two baselines; with
-    one it is the largest test-to-baseline distance."""
+    one it is the largest test-to-baseline distance. DR: (n baselines, m objects)."""
     n, m = DR.shape
     if n < 2:
         return aggregate(DR, over_objects="max")
@@ -471,6 +506,52 @@ def _history_excess(
         if within:
             best = max(best, float(d_test.mean()) - float(np.mean(within)))
     return best
+
+
+def _view_features(
+    test: PreparedInspection,
+    baselines: list[PreparedInspection],
+    alignments: list[GlobalAlignment],
+    cfg: ChangeConfig,
+    *,
+    same_ids: bool,
+) -> tuple[ViewChange | None, float]:
+    """The per-view change maps of ``test`` against ``baselines`` (anomap.change.reproject)
+    and the coldest patch below its object's history floor (°C); (None, 0.0) when there are
+    no views. The floors (each baseline against the others) are computed once and kept."""
+    fc = cfg.features
+    if not (fc.view_change and test.views and any(b.views for b in baselines)):
+        return None, 0.0
+    opts: dict[str, Any] = {
+        "depth_tolerance_m": fc.view_depth_tolerance_m,
+        "depth_tolerance_rel": fc.view_depth_tolerance_rel,
+        "patch_m": fc.view_patch_m,
+        "passive_range_c": fc.view_passive_range_c,
+        "patch_min_pixels": fc.view_patch_min_pixels,
+        "pixel_clip_c": fc.view_pixel_clip_c,
+        "same_ids": same_ids,
+        "shift_px": fc.view_shift_px,
+        "edge_contrast_c": fc.view_edge_contrast_c,
+    }
+    n = len(baselines)
+    A = [np.asarray(a.T_base_test, dtype=np.float64) for a in alignments]
+    vc = view_changes(test.views, [b.views for b in baselines], [_inv(a) for a in A], **opts)
+    floors = []
+    if n >= 3:
+        # each baseline against the others: the history's own cold patches (cached)
+        for k, bk in enumerate(baselines):
+            others = [j for j in range(n) if j != k]
+            key = tuple(baselines[j].name for j in others)
+            if key not in bk.view_floor_cache:
+                bk.view_floor_cache[key] = view_changes(
+                    bk.views,
+                    [baselines[j].views for j in others],
+                    [A[k] @ _inv(A[j]) for j in others],
+                    **opts,
+                )
+            floors.append(bk.view_floor_cache[key])
+    object_floor = history_floor([f.object_cold_patch_c for f in floors])
+    return vc, cold_patch_excess(vc.object_cold_patch_c, object_floor)
 
 
 def _inv(T: FloatArray) -> FloatArray:
@@ -522,14 +603,20 @@ def sample_features(
     vote_pts = [
         subsample(test.objects[j].points, max_points=ac.max_vote_points, seed=j) for j in test_ids
     ]
+    by_id = ac.identity == "instance_id" or (
+        ac.identity == "auto" and cfg.segmenter.source == "imported"
+    )
+    # the global alignment to every baseline (seed Sec. 2.3.2), then the per-view change maps
+    # on a second thread: NumPy, OpenCV and the k-d trees release the GIL, so on a 2-core
+    # machine they overlap the object comparisons below (about 0.5 s of a sample's ~2 s)
+    alignments.extend(global_transform(test.cloud, base.cloud, ac) for base in baselines)
+    pool = ThreadPoolExecutor(max_workers=1)
+    view_job = pool.submit(_view_features, test, baselines, alignments, cfg, same_ids=by_id)
+    pool.shutdown(wait=False)
     for i, base in enumerate(baselines):
-        align = global_transform(test.cloud, base.cloud, ac)
-        alignments.append(align)
+        align = alignments[i]
         T = np.asarray(align.T_base_test, dtype=np.float64)
         T_inv = np.asarray(np.linalg.inv(T), dtype=np.float64)
-        by_id = ac.identity == "instance_id" or (
-            ac.identity == "auto" and cfg.segmenter.source == "imported"
-        )
         votes, evidence = vote_evidence(
             vote_pts,
             T,
@@ -542,8 +629,11 @@ def sample_features(
             if bid is None or bid not in base.objects:
                 # missing (Eq. 4) only where the baseline gives geometric evidence: an object
                 # with points of its own whose place the baseline saw as something else or
-                # saw through; an object merely out of the baseline's views is not counted
-                if votes[j] is None and evidence[j] > 0 and countable[j]:
+                # saw through; an object merely out of the baseline's views is not counted.
+                # With shared ids, "something else" is any other id: a bar lying on a tile
+                # is within the depth tolerance of the tile, so its points vote for the tile
+                new = tid not in base.present_ids if by_id else votes[j] is None
+                if new and evidence[j] > 0 and countable[j]:
                     missing[i] += 1
                 continue
             obj, bobj = test.objects[tid], base.objects[bid]
@@ -578,33 +668,7 @@ def sample_features(
                     )
                 )
     excess = _history_excess(DR, matched, baselines, alignments, cfg)
-    fc = cfg.features
-    vc = None
-    cold_excess = 0.0
-    if fc.view_change and test.views and any(b.views for b in baselines):
-        opts: dict[str, Any] = {
-            "depth_tolerance_m": fc.view_depth_tolerance_m,
-            "depth_tolerance_rel": fc.view_depth_tolerance_rel,
-            "patch_m": fc.view_patch_m,
-            "passive_range_c": fc.view_passive_range_c,
-        }
-        A = [np.asarray(a.T_base_test, dtype=np.float64) for a in alignments]
-        vc = view_changes(test.views, [b.views for b in baselines], [_inv(a) for a in A], **opts)
-        floors = []
-        if n >= 3:
-            # each baseline against the others: the history's own cold patches (cached)
-            for k, bk in enumerate(baselines):
-                others = [j for j in range(n) if j != k]
-                key = tuple(baselines[j].name for j in others)
-                if key not in bk.view_floor_cache:
-                    bk.view_floor_cache[key] = view_changes(
-                        bk.views,
-                        [baselines[j].views for j in others],
-                        [A[k] @ _inv(A[j]) for j in others],
-                        **opts,
-                    ).object_cold_patch_c
-                floors.append(bk.view_floor_cache[key])
-        cold_excess = cold_patch_excess(vc.object_cold_patch_c, history_floor(floors))
+    vc, cold_excess = view_job.result()
     dte, dhe = ambient_deltas(
         test.temperature_c,
         test.humidity,
@@ -651,7 +715,7 @@ def sample_features(
 
 # --- a dataset -----------------------------------------------------------------------------------
 
-FEATURE_FILE_FORMAT = 4
+FEATURE_FILE_FORMAT = 9
 
 #: ``(stage, done, total)`` after each sample.
 DatasetProgress = Callable[[str, int, int], None]

@@ -4,7 +4,8 @@ Two hidden layers of 32 ReLU units and two sigmoid outputs (deformation, leakage
 Adam at a fixed learning rate of 0.001, full batch, 400 epochs, no early stopping. Here: one
 scikit-learn ``MLPClassifier`` per output (a logistic output unit trained on log-loss is the
 seed's sigmoid + BCELoss; the two heads do not share hidden layers, which the seed's Fig. 10
-does), behind a rank-based ``QuantileTransformer`` (to normal scores) and a ``StandardScaler``
+does), behind a rank-based ``QuantileTransformer`` (to normal scores, clipped to
+``ClassifierConfig.score_clip``) and a ``StandardScaler``
 (the seed does not say how it scales metres against °C; ours: the features are heavy-tailed,
 a few samples millimetres or degrees beyond the rest, and 400 full-batch Adam steps at 1e-3
 do not learn thresholds among the many near zero from raw or standardised values; measured on
@@ -97,13 +98,19 @@ def _make_estimator(config: ClassifierConfig, n_samples: int) -> Any:
         n_iter_no_change=config.epochs + 1,
         random_state=config.seed,
     )
-    from sklearn.preprocessing import QuantileTransformer
+    from sklearn.preprocessing import FunctionTransformer, QuantileTransformer
 
-    return make_pipeline(
-        QuantileTransformer(n_quantiles=max(min(n_samples, 100), 2), output_distribution="normal"),
-        StandardScaler(),
-        mlp,
-    )
+    steps: list[Any] = [
+        QuantileTransformer(n_quantiles=max(min(n_samples, 100), 2), output_distribution="normal")
+    ]
+    if config.score_clip is not None:
+        # the training's extreme ranks map to +-5.2 sigma, far from the next ones (+-2.1 with
+        # 58 samples): unclipped, the MLP draws its boundary out there, and a test sample
+        # beyond the training range (a smaller distance than any seen) lands on whichever
+        # class the most extreme training sample had
+        lim = float(config.score_clip)
+        steps.append(FunctionTransformer(np.clip, kw_args={"a_min": -lim, "a_max": lim}))
+    return make_pipeline(*steps, StandardScaler(), mlp)
 
 
 def train_model(

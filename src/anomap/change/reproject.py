@@ -23,12 +23,17 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
+from anomap.core.transforms import transform_points
+
 FloatArray = NDArray[np.float64]
+K = TypeVar("K")
 
 
 @dataclass(frozen=True, slots=True)
@@ -49,6 +54,9 @@ class ViewGrid:
     filled: NDArray[np.bool_]
     """(N,) points whose depth is borrowed from the nearest return (no return of their own:
     grazing or dark surfaces the thermal camera still sees); they carry thermal only."""
+    splat_values: FloatArray
+    """(N, 3) what a reprojection carries per point: thermal °C, NaN for a borrowed depth
+    (else 0), instance id (made once: a baseline view is reprojected into every sample)."""
 
 
 def view_grid(
@@ -81,7 +89,15 @@ def view_grid(
     Ks[0, :] /= stride
     Ks[1, :] /= stride
     # pixel centres: full-frame pixel k*stride maps to grid pixel k
-    return ViewGrid(d, t, m, Ks, np.asarray(T_map_cam, dtype=np.float64), pts, flat, filled)
+    values = np.column_stack(
+        [
+            t.reshape(-1)[flat],
+            np.where(filled, np.nan, 0.0),
+            m.reshape(-1)[flat].astype(np.float64),
+        ]
+    )
+    T = np.asarray(T_map_cam, dtype=np.float64)
+    return ViewGrid(d, t, m, Ks, T, pts, flat, filled, values)
 
 
 def _fill_depth(d: FloatArray, want: NDArray[np.bool_], *, max_px: int) -> FloatArray:
@@ -123,44 +139,71 @@ def splat(
     Each point also fills its right/lower neighbours (2 x 2 footprint) so that a grid of the
     same density leaves no holes."""
     h, w = shape
-    z = points_cam[:, 2]
-    ok = z > 1e-3
-    p, v, z = points_cam[ok], values[ok], z[ok]
-    u = K[0, 0] * p[:, 0] / z + K[0, 2]
-    vv = K[1, 1] * p[:, 1] / z + K[1, 2]
-    depth = np.full(h * w, np.inf)
+    # integer indices throughout: boolean masks of (N, k) arrays cost more than the rest
+    front = np.flatnonzero(points_cam[:, 2] > 1e-3)
+    z = points_cam[front, 2]
+    # + 1e-6 px: a point at a pixel centre (the same grid reprojected onto itself) stays in
+    # its own pixel despite rounding
+    u0 = np.floor(K[0, 0] * points_cam[front, 0] / z + K[0, 2] + 1e-6).astype(np.int64)
+    v0 = np.floor(K[1, 1] * points_cam[front, 1] / z + K[1, 2] + 1e-6).astype(np.int64)
+    # the nearest point of each pixel: far to near in whole millimetres (a 16-bit key, which
+    # numpy sorts by radix), written in that order so that the nearest is written last
+    inside = np.flatnonzero((u0 >= -1) & (u0 < w) & (v0 >= -1) & (v0 < h))
+    key = (65535 - np.minimum(z[inside] * 1000.0 + 0.5, 65535)).astype(np.uint16)
+    order = inside[np.argsort(key, kind="stable")]
+    # one pixel border on the left and top so that the footprint of a point just outside
+    # the grid still reaches into it
+    W = w + 1
+    near_flat = np.full((h + 1) * W, -1, dtype=np.int64)
+    near_flat[(v0[order] + 1) * W + (u0[order] + 1)] = order
+    # the 2 x 2 footprint: the nearest of a pixel's own point and those of its left, upper and
+    # upper-left neighbours (the nearest over a union is the nearest of the nearests)
+    near = near_flat.reshape(h + 1, W)
+    zpad = np.where(near >= 0, z[np.maximum(near, 0)], np.inf)
+    best, best_z = near[1:, 1:], zpad[1:, 1:]
+    lower, upper = slice(1, None), slice(None, -1)
+    for sy, sx in ((lower, upper), (upper, lower), (upper, upper)):
+        # ties (one surface sampled twice) go to the later point, as in a far-to-near write
+        nearer = (zpad[sy, sx] < best_z) | ((zpad[sy, sx] == best_z) & (near[sy, sx] > best))
+        best = np.where(nearer, near[sy, sx], best)
+        best_z = np.where(nearer, zpad[sy, sx], best_z)
+    best_flat = best.reshape(-1)
+    have = np.flatnonzero(best_flat >= 0)
+    depth = np.full(h * w, np.nan)
     val = np.full((h * w, *values.shape[1:]), np.nan)
-    order = np.argsort(-z, kind="stable")  # far first: the near point is written last
-    u0 = np.floor(u[order]).astype(np.int64)
-    v0 = np.floor(vv[order]).astype(np.int64)
-    # the 4 footprint pixels of each point next to each other, points still far to near: one
-    # assignment in which the nearest point of every pixel is written last (numpy writes
-    # repeated indices in order)
-    uu = (u0[:, None] + np.array([0, 1, 0, 1])[None, :]).reshape(-1)
-    vq = (v0[:, None] + np.array([0, 0, 1, 1])[None, :]).reshape(-1)
-    src = np.repeat(order, 4)
-    inside = (uu >= 0) & (uu < w) & (vq >= 0) & (vq < h)
-    idx = vq[inside] * w + uu[inside]
-    src = src[inside]
-    depth[idx] = z[src]
-    val[idx] = v[src]
-    depth[~np.isfinite(depth)] = np.nan
+    depth[have] = z[best_flat[have]]
+    val[have] = np.take(values, front[best_flat[have]], axis=0)
     return depth.reshape(h, w), val.reshape((h, w, *values.shape[1:]))
+
+
+class Reprojected(NamedTuple):
+    """A baseline view as the test camera would see it, each (h, w) on the test's grid:
+    depth_m (NaN: none, or only a borrowed depth), thermal_c, instance_id (0: none)."""
+
+    depth_m: FloatArray
+    thermal_c: FloatArray
+    instance_id: NDArray[np.int64]
+
+
+def reproject_view(test: ViewGrid, base: ViewGrid, T_testmap_basemap: FloatArray) -> Reprojected:
+    """The baseline view's depth, thermal and instance ids as the test camera would see them
+    (z-buffered, see :func:`splat`)."""
+    T = np.linalg.inv(test.T_map_cam) @ T_testmap_basemap @ base.T_map_cam
+    p = transform_points(T, base.points_cam)
+    # the second channel marks borrowed depths (NaN): only real returns give depth
+    depth, packed = splat(p, base.splat_values, test.K, test.depth_m.shape)
+    real = np.isfinite(packed[..., 1])
+    inst = np.nan_to_num(packed[..., 2], nan=0.0).astype(np.int64)
+    return Reprojected(np.where(real, depth, np.nan), packed[..., 0], inst)
 
 
 def reproject_into(
     test: ViewGrid, base: ViewGrid, T_testmap_basemap: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
     """The baseline view's depth and thermal as the test camera would see them: (depth (h, w)
-    m, thermal (h, w) °C) on the test's grid."""
-    T = np.linalg.inv(test.T_map_cam) @ T_testmap_basemap @ base.T_map_cam
-    p = base.points_cam @ T[:3, :3].T + T[:3, 3]
-    vals = base.thermal_c.reshape(-1)[base.flat_index]
-    # a second channel marks borrowed depths (NaN): only real returns give depth
-    code = np.where(base.filled, np.nan, 0.0)
-    depth, packed = splat(p, np.column_stack([vals, code]), test.K, test.depth_m.shape)
-    real = np.isfinite(packed[..., 1])
-    return np.where(real, depth, np.nan), packed[..., 0]
+    m, thermal (h, w) °C) on the test's grid (:func:`reproject_view` without the ids)."""
+    r = reproject_view(test, base, T_testmap_basemap)
+    return r.depth_m, r.thermal_c
 
 
 def nearest_view(T_test: FloatArray, T_bases: list[FloatArray]) -> int:
@@ -208,18 +251,159 @@ class ViewChange:
     """Per object id, its coldest patch over the views (°C), for the history's floor."""
 
 
-def _box_mean(values: FloatArray, half: int) -> tuple[FloatArray, FloatArray]:
-    """Mean of the finite values in a (2 half + 1)² box, and the count of finite values."""
-    import cv2
+def _surface_patch_mean(
+    g: ViewGrid,
+    rel: FloatArray,
+    *,
+    patch_m: float,
+    min_pixels: int,
+    clip_c: float,
+    min_fraction: float = 0.5,
+) -> FloatArray:
+    """(nb, h, w) mean of ``rel`` (nb, h, w) over each pixel's patch **on the surface**: the
+    pixels of the same object whose 3D points fall in the same ``patch_m`` voxel (camera
+    frame) as the pixel's own, in two grids half a voxel apart, the warmer of the two; NaN
+    with fewer than ``min_pixels`` values or when less than
+    ``min_fraction`` of the object's pixels there have one (the rest were compared with
+    another surface: the foot of a foreign object, a moved member's edge).
 
-    ok = np.isfinite(values)
-    v = np.where(ok, values, 0.0).astype(np.float64)
-    k = (2 * half + 1, 2 * half + 1)
-    s = cv2.boxFilter(v, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
-    n = cv2.boxFilter(ok.astype(np.float64), -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean: FloatArray = np.where(n > 0, s / np.maximum(n, 1), np.nan).astype(np.float64)
-    return mean, np.asarray(n, dtype=np.float64)
+    Ours. A box of pixels sized by the view's median depth cut a wet patch on a beam flange
+    seen at a grazing angle (a few rows tall) with the dry rows around it; on the surface the
+    patch is the same few centimetres at any angle and depth. Each pixel is clipped to
+    ``+-clip_c`` first: a pixel whose thermal sample lies on the neighbouring hot or chilled
+    member (thermal parallax at an edge) moves its patch by at most clip_c / min_pixels.
+    """
+    nb, h, w = rel.shape
+    mask = g.mask.reshape(-1)
+    flat = g.flat_index
+    use = np.flatnonzero(mask[flat] > 0)
+    out = np.full((nb, h * w), np.nan)
+    if use.size == 0:
+        return out.reshape(nb, h, w)
+    pix = flat[use]
+    vals = np.clip(rel.reshape(nb, -1)[:, pix], -clip_c, clip_c)
+    fin = np.isfinite(vals)
+    vals0 = np.where(fin, vals, 0.0)
+    # two voxel grids, the second shifted by half a voxel along every axis; a pixel's patch is
+    # the warmer of its two voxels: a wet patch (larger than a voxel) is cold in both, a few
+    # pixels' worth of structure cut by one grid's boundary is not
+    means = []
+    for shift in (0.0, 0.5):
+        key = _voxel_keys(mask[pix], g.points_cam[use] + shift * patch_m, patch_m)
+        uniq, inv = np.unique(key, return_inverse=True)
+        inv = inv.reshape(-1)
+        total = np.bincount(inv, minlength=uniq.size).astype(np.float64)
+        grid = np.full((nb, pix.size), np.nan)
+        for i in range(nb):
+            n = np.bincount(inv, weights=fin[i], minlength=uniq.size)
+            s = np.bincount(inv, weights=vals0[i], minlength=uniq.size)
+            enough = (n >= min_pixels) & (n >= min_fraction * total)
+            grid[i] = np.where(enough, s / np.maximum(n, 1), np.nan)[inv]
+        means.append(grid)
+    both = np.isfinite(means[0]) & np.isfinite(means[1])
+    out[:, pix] = np.where(both, np.maximum(means[0], means[1]), np.nan)
+    return out.reshape(nb, h, w)
+
+
+def _voxel_keys(ids: NDArray[np.integer], points: FloatArray, voxel_m: float) -> NDArray[np.int64]:
+    """(K,) one int64 per (instance id (K,), voxel of points (K, 3)): 20 bits of id, 14 bits
+    per axis (+-8192 voxels: +-80 m at 1 cm)."""
+    bits, off = 14, 1 << 13
+    v = np.clip(np.floor(points / voxel_m).astype(np.int64) + off, 0, 2 * off - 1)
+    i = np.asarray(ids, dtype=np.int64) & ((1 << 20) - 1)
+    out: NDArray[np.int64] = (
+        (i << (3 * bits)) | (v[:, 0] << (2 * bits)) | (v[:, 1] << bits) | v[:, 2]
+    )
+    return out
+
+
+def _local_min(
+    t: FloatArray,
+    half_px: int,
+    *,
+    max_drop_c: float,
+    ids: NDArray[np.int64] | None = None,
+    centre_ids: NDArray[np.int64] | None = None,
+) -> FloatArray:
+    """(h, w) the smallest finite value of ``t`` within ``half_px`` pixels (grey erosion), but
+    at most ``max_drop_c`` below the pixel's own; NaN where ``t`` is NaN. With ``ids`` (the
+    instance of each value) and ``centre_ids`` (h, w each), only values of the centre pixel's
+    instance count.
+
+    Ours: a test pixel is cold only when it is colder than every baseline value of the same
+    object near it. The thermal camera's registration to depth is off by a pixel or two
+    wherever the depth is borrowed (no return) or at an occlusion edge, and differently from
+    each pose, so a thermal edge lands a little elsewhere in every view; a wet patch is colder
+    than all the dry surface around the same place. The bound (and the ids) keep a chilled
+    pipe beside a tile from making the tile look warm."""
+    if half_px <= 0:
+        return t
+    h, w = t.shape
+    r = half_px
+    big = np.inf
+    pad_t = np.full((h + 2 * r, w + 2 * r), big)
+    pad_t[r : r + h, r : r + w] = np.where(np.isfinite(t), t, big)
+    if ids is not None and centre_ids is not None:
+        pad_i = np.full((h + 2 * r, w + 2 * r), -1, dtype=np.int64)
+        pad_i[r : r + h, r : r + w] = ids
+    lo = np.full((h, w), big)
+    for dy in range(2 * r + 1):
+        for dx in range(2 * r + 1):
+            cand = pad_t[dy : dy + h, dx : dx + w]
+            if ids is not None and centre_ids is not None:
+                cand = np.where(pad_i[dy : dy + h, dx : dx + w] == centre_ids, cand, big)
+            np.minimum(lo, cand, out=lo)
+    out: FloatArray = np.where(np.isfinite(t), np.maximum(lo, t - max_drop_c), np.nan)
+    return out
+
+
+def _beside_colder(
+    t: FloatArray, mask: NDArray[np.int64], half_px: int, *, contrast_c: float
+) -> NDArray[np.bool_]:
+    """(h, w) pixels within ``half_px`` of a pixel of another instance that is more than
+    ``contrast_c`` colder than the pixel's own instance (its median). Ours: where the thermal
+    camera's parallax may have put the colder member's temperature on this one."""
+    h, w = t.shape
+    out = np.zeros((h, w), dtype=bool)
+    if half_px <= 0 or not np.isfinite(t).any():
+        return out
+    ids = mask.reshape(-1)
+    tf = t.reshape(-1)
+    ok = np.isfinite(tf) & (ids > 0)
+    if not ok.any():
+        return out
+    n = int(ids.max()) + 1
+    # each instance's median, by sorting once
+    order = np.argsort(ids[ok], kind="stable")
+    sid, st = ids[ok][order], tf[ok][order]
+    starts = np.flatnonzero(np.r_[True, sid[1:] != sid[:-1]])
+    ends = np.r_[starts[1:], sid.size]
+    med = np.full(n, np.nan)
+    for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+        med[sid[a]] = float(np.median(st[a:b]))
+    own = med[np.maximum(mask, 0)]
+    r = half_px
+    pad_t = np.full((h + 2 * r, w + 2 * r), np.inf)
+    pad_t[r : r + h, r : r + w] = np.where(np.isfinite(t), t, np.inf)
+    pad_i = np.full((h + 2 * r, w + 2 * r), -1, dtype=np.int64)
+    pad_i[r : r + h, r : r + w] = mask
+    with np.errstate(invalid="ignore"):
+        for dy in range(2 * r + 1):
+            for dx in range(2 * r + 1):
+                other = pad_i[dy : dy + h, dx : dx + w] != mask
+                out |= other & (pad_t[dy : dy + h, dx : dx + w] < own - contrast_c)
+    return out
+
+
+def _row_nanmedian(a: FloatArray) -> FloatArray:
+    """Median of each row's finite values (NaN for none): np.nanmedian(a, axis=1) for the few
+    rows (one per baseline) here, without its per-row Python overhead."""
+    out = np.full(a.shape[0], np.nan)
+    for k, row in enumerate(a):
+        finite = row[np.isfinite(row)]
+        if finite.size:
+            out[k] = np.median(finite)
+    return out
 
 
 def _ray_normal_cos(g: ViewGrid) -> FloatArray:
@@ -262,21 +446,33 @@ def view_changes(
     depth_tolerance_m: float = 0.03,
     depth_tolerance_rel: float = 0.01,
     object_tolerance_m: float = 0.008,
-    patch_m: float = 0.05,
+    patch_m: float = 0.03,
     cold_threshold_c: float = 0.4,
     min_object_pixels: int = 60,
     edge_px: int = 1,
     same_surface_m: float = 0.02,
     passive_range_c: float = 4.0,
+    patch_min_pixels: int = 4,
+    pixel_clip_c: float = 3.0,
+    same_ids: bool = False,
+    shift_px: int = 2,
+    edge_contrast_c: float = 0.3,
     trace: list[tuple[str, int, int, float, int]] | None = None,
 ) -> ViewChange:
     """Per-view change features (see :class:`ViewChange`). tests: the test inspection's views;
     bases[i]: baseline i's views; T_testmap_basemap[i]: (4, 4) baseline i's map frame to the
     test's (the inverse of the global alignment). Tolerances: a pixel is nearer/farther when
     the depth differs by more than ``depth_tolerance_m + depth_tolerance_rel * depth`` from
-    every baseline; an object's median change counts from ``object_tolerance_m``. trace: when
-    given, each new coldest patch is appended as (name, view, object id, °C, pixels), for
-    failure analysis."""
+    every baseline; an object's median change counts from ``object_tolerance_m``. A patch is the
+    mean over the ``patch_m`` cube of the surface around a pixel (at least
+    ``patch_min_pixels``, each clipped to ``pixel_clip_c``; see _surface_patch_mean).
+    same_ids: the instance ids are the same in every inspection (imported masks), so a pixel's
+    thermal is compared only where the baseline saw the same instance there. shift_px: the
+    test is compared with the coldest baseline value within this many pixels (see
+    _local_min), and a test pixel within as many of a member more than ``edge_contrast_c``
+    colder than its own is not compared (see _beside_colder). trace: when
+    given, each object's new coldest patch is appended as (name, view, object id, °C, flat
+    pixel index on the view grid), for failure analysis."""
     near_best = far_best = 0.0
     dz_best = frac_best = 0.0
     cold_best = cold_z_best = 0.0
@@ -286,13 +482,33 @@ def view_changes(
     views = 0
     for g in tests:
         dzs, dts, bts = [], [], []
+        # the test's own thermal samples are registered no better: a pixel beside a colder
+        # member may carry that member's temperature by parallax, so it is not compared
+        test_t = np.where(
+            _beside_colder(g.thermal_c, g.mask, shift_px, contrast_c=edge_contrast_c),
+            np.nan,
+            g.thermal_c,
+        )
         for b_views, T in zip(bases, T_testmap_basemap, strict=True):
             if not b_views:
                 continue
             j = nearest_view(g.T_map_cam, [T @ v.T_map_cam for v in b_views])
-            d, t = reproject_into(g, b_views[j], T)
+            d, t, inst = reproject_view(g, b_views[j], T)
             dzs.append(g.depth_m - d)
-            dts.append(g.thermal_c - t)
+            near_min = _local_min(
+                t,
+                shift_px,
+                max_drop_c=passive_range_c,
+                ids=inst if same_ids else None,
+                centre_ids=g.mask if same_ids else None,
+            )
+            dt_j = test_t - near_min
+            if same_ids:
+                # one labeller for all inspections: a pixel compares only with the same object
+                # (without depth, a wall pixel where a moved hot pipe used to be would be a
+                # cold spot)
+                dt_j = np.where(inst == g.mask, dt_j, np.nan)
+            dts.append(dt_j)
             bts.append(t)
         if not dzs:
             continue
@@ -333,8 +549,6 @@ def view_changes(
             inner[:, :-edge_px] &= m[:, edge_px:] == m[:, :-edge_px]
             inner[edge_px:, :] &= m[edge_px:, :] == m[:-edge_px, :]
             inner[:-edge_px, :] &= m[edge_px:, :] == m[:-edge_px, :]
-        zmed = float(np.nanmedian(z)) if np.isfinite(z).any() else 2.0
-        half = max(round(patch_m / 2 / (zmed / g.K[0, 0])), 1)
         # each object's pixels (flat indices in increasing order), grouped once
         flat_inner = np.flatnonzero(inner)
         lab = m.reshape(-1)[flat_inner]
@@ -366,9 +580,7 @@ def view_changes(
             dto = rv_f[:, sel]
             okt = np.isfinite(dto).sum(axis=0) >= min(2, dto.shape[0])
             if okt.sum() >= min_object_pixels:
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", RuntimeWarning)
-                    obj_i = np.nanmedian(dto[:, okt], axis=1)
+                obj_i = _row_nanmedian(dto[:, okt])
                 if np.isfinite(obj_i).sum() >= min(2, obj_i.size):
                     cold_obj_best = min(cold_obj_best, float(np.nanmax(obj_i)))
                 r = dto - obj_i[:, None]
@@ -378,12 +590,16 @@ def view_changes(
                     least = np.nanmax(r[:, okt], axis=0)
                 cold_frac_best = max(cold_frac_best, float(np.mean(least < -cold_threshold_c)))
         if np.isfinite(rel).any():
-            for i in range(len(rel)):
-                pm, cnt_box = _box_mean(rel[i], half)
-                rel[i] = np.where(cnt_box >= (half + 1) ** 2, pm, np.nan)
+            rel = _surface_patch_mean(
+                g, rel, patch_m=patch_m, min_pixels=patch_min_pixels, clip_c=pixel_clip_c
+            )
             with np.errstate(invalid="ignore"), warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
-                least = np.nanmax(rel, axis=0)
+                # colder than every baseline that saw the spot, and at least two saw it: a
+                # baseline whose own thermal sample there lies on the next member (parallax)
+                # is outvoted
+                seen_by = np.isfinite(rel).sum(axis=0)
+                least = np.where(seen_by >= min(2, nb), np.nanmax(rel, axis=0), np.nan)
                 # the baselines' disagreement at the spot is its noise: a cold spot that
                 # one baseline sees and another does not is view-dependent, not wet
                 agreed = least + (least - np.nanmin(rel, axis=0))
@@ -391,15 +607,16 @@ def view_changes(
             agreed_f = agreed.reshape(-1)
             for oid, sel in groups.items():
                 lv = least_f[sel]
-                lv = lv[np.isfinite(lv)]
-                if lv.size < min_object_pixels // 4:
+                fin = np.isfinite(lv)
+                if fin.sum() < min_object_pixels // 4:
                     continue
+                lv = lv[fin]
                 lo = float(lv.min())
                 per_object[oid] = min(per_object.get(oid, 0.0), lo)
-                if lo < cold_best:
-                    cold_best = lo
-                    if trace is not None:
-                        trace.append(("cold_patch", views - 1, oid, lo, lv.size))
+                if trace is not None and lo <= per_object[oid]:
+                    at = int(sel[int(np.nanargmin(least_f[sel]))])
+                    trace.append(("cold_patch", views - 1, oid, lo, at))
+                cold_best = min(cold_best, lo)
                 av = agreed_f[sel]
                 av = av[np.isfinite(av)]
                 if av.size:
@@ -418,10 +635,11 @@ def view_changes(
     )
 
 
-def history_floor(per_object: list[dict[int, float]]) -> dict[int, float]:
-    """Per object, the coldest patch any baseline showed against the others (°C, <= 0): what
-    the object's view-dependent thermal structure gives without a leak (ours)."""
-    out: dict[int, float] = {}
+def history_floor(per_object: Sequence[Mapping[K, float]]) -> dict[K, float]:
+    """Per object (or per object spot), the coldest patch any baseline showed against the
+    others (°C, <= 0): what the object's view-dependent thermal structure gives without a
+    leak (ours)."""
+    out: dict[K, float] = {}
     for d in per_object:
         for oid, v in d.items():
             out[oid] = min(out.get(oid, 0.0), v)

@@ -12,6 +12,7 @@ rosbags normalises ROS 1 names to it. Frame ids lose a leading ``/`` (tf2 strips
 
 from __future__ import annotations
 
+import math
 import re
 import struct
 from collections.abc import Callable, Mapping
@@ -94,9 +95,25 @@ def _transform_matrices(
 
 
 def _pose_matrix(position: Any, orientation: Any) -> NDArray[np.float64]:
-    t = np.array([[position.x, position.y, position.z]], dtype=np.float64)
-    q = np.array([[orientation.x, orientation.y, orientation.z, orientation.w]], dtype=np.float64)
-    return _transform_matrices(t, q)[0]
+    """One pose as a (4, 4) matrix: the arithmetic of _transform_matrices on Python floats
+    (a scipy Rotation per message cost more than reading the message; odometry runs at
+    hundreds of Hz)."""
+    px, py, pz = float(position.x), float(position.y), float(position.z)
+    x, y, z = float(orientation.x), float(orientation.y), float(orientation.z)
+    w = float(orientation.w)
+    n2 = x * x + y * y + z * z + w * w
+    if not (math.isfinite(n2) and math.isfinite(px + py + pz)) or n2 < 1e-18:
+        # the batch path raises the precise error
+        return _transform_matrices(np.array([[px, py, pz]]), np.array([[x, y, z, w]]))[0]
+    s = 2.0 / n2
+    return np.array(
+        [
+            [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w), px],
+            [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w), py],
+            [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y), pz],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
 
 
 def _vector3(v: Any) -> NDArray[np.float64]:

@@ -33,6 +33,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
+from anomap.config.loading import parse_yaml
 from anomap.core.records import (
     CameraInfoRecord,
     ImageRecord,
@@ -759,8 +760,7 @@ def _never() -> SensorRecord:
 
 def _read_yaml(path: Path) -> dict[str, Any]:
     try:
-        with path.open(encoding="utf-8") as handle:
-            data = yaml.safe_load(handle)
+        data = parse_yaml(path.read_text(encoding="utf-8"))
     except yaml.YAMLError as err:
         msg = f"{path} is not valid YAML ({err}); fix the file"
         raise RecordingError(msg) from err

@@ -754,8 +754,10 @@ def _natural_key(path: Path) -> tuple[Any, ...]:
 def _read_metadata(path: Path) -> dict[str, Any]:
     import yaml
 
+    from anomap.config.loading import parse_yaml
+
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        data = parse_yaml(path.read_text(encoding="utf-8"))
         info = data["rosbag2_bagfile_information"]
         if not isinstance(info, dict):
             raise TypeError("rosbag2_bagfile_information is not a mapping")
