@@ -356,7 +356,7 @@ class FeatureVector:
     against the nearest-pose capture of every baseline, reprojected through the baseline's
     depth; view_near_area_m2 / view_far_area_m2 the largest region nearer / farther than every
     baseline, view_obj_dz_m the largest agreed object depth change along its normal,
-    view_cold_patch_c the coldest ~5 cm patch relative to its object, view_cold_object_c the
+    view_cold_patch_c the coldest ~3 cm surface patch relative to its object, view_cold_object_c the
     coldest object relative to the view's passive surfaces, view_cold_patch_excess_c the
     coldest patch below what its object shows among the baselines themselves (0 when not
     computed).

@@ -227,7 +227,7 @@ class ViewChange:
     object, a member's end moved along its axis, a member moved toward or away from the hub.
     obj_dz_m: the largest |median depth change| of an object that all baselines agree on.
     obj_changed_fraction: the largest share of an object's pixels changed in depth the same way
-    against every baseline. cold_patch_c: the most negative mean over a ~5 cm patch of the
+    against every baseline. cold_patch_c: the most negative mean over a surface patch of the
     relative thermal change (test minus baseline, each object's own median change removed; the
     least cold over the baselines), °C. cold_fraction: the largest share of an object's pixels
     colder than ``cold_threshold_c`` relative to its own change against every baseline.
@@ -263,9 +263,9 @@ def _surface_patch_mean(
     """(nb, h, w) mean of ``rel`` (nb, h, w) over each pixel's patch **on the surface**: the
     pixels of the same object whose 3D points fall in the same ``patch_m`` voxel (camera
     frame) as the pixel's own, in two grids half a voxel apart, the warmer of the two; NaN
-    with fewer than ``min_pixels`` values or when less than
-    ``min_fraction`` of the object's pixels there have one (the rest were compared with
-    another surface: the foot of a foreign object, a moved member's edge).
+    with fewer than ``min_pixels`` values or when less than ``min_fraction`` of the object's
+    pixels there have one (the rest were compared with another surface: the foot of a
+    foreign object, a moved member's edge).
 
     Ours. A box of pixels sized by the view's median depth cut a wet patch on a beam flange
     seen at a grazing angle (a few rows tall) with the dry rows around it; on the surface the
