@@ -10,7 +10,7 @@ from anomap.change.reproject import (
     ViewGrid,
     cold_patch_excess,
     history_floor,
-    reproject_into,
+    reproject_view,
     splat,
     view_changes,
     view_grid,
@@ -74,7 +74,7 @@ def _wall(
 
 def test_splat_reprojects_a_view_onto_itself() -> None:
     g = _wall()
-    d, t = reproject_into(g, g, np.eye(4))
+    d, t, _ = reproject_view(g, g, np.eye(4))
     assert np.nanmax(np.abs(d - g.depth_m)) < 1e-9
     ok = np.isfinite(t) & np.isfinite(g.thermal_c)
     assert ok.mean() > 0.95
@@ -93,7 +93,7 @@ def test_splat_keeps_the_nearest_point() -> None:
 def test_reprojection_between_shifted_views_agrees() -> None:
     # the same wall seen from 5 cm apart: reprojected depth equals the test's own
     test, base = _wall(), _wall(shift_x_m=0.05, seed=1)
-    d, _ = reproject_into(test, base, np.eye(4))
+    d, _, _ = reproject_view(test, base, np.eye(4))
     ok = np.isfinite(d)
     assert ok.mean() > 0.8
     assert np.max(np.abs(d[ok] - 2.0)) < 1e-6

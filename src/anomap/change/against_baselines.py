@@ -16,7 +16,7 @@ from __future__ import annotations
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -24,6 +24,9 @@ from pydantic import BaseModel, ConfigDict, Field
 from anomap.change.config import ChangeConfig
 from anomap.config.rig import Rig
 from anomap.io.manifest import read_manifest
+
+if TYPE_CHECKING:
+    from anomap.change.extract import ObjectData
 
 
 class _Stage(BaseModel):
@@ -219,6 +222,19 @@ def _object_names(folder: Path) -> dict[int, str]:
         return {}
 
 
+def _object_row(j: int, o: ObjectData, name: str, **values: Any) -> dict[str, Any]:
+    """One object's row of the comparison (what findings and the history read): its id,
+    class, name, size and centre, then ``values``."""
+    return {
+        "object_id": j,
+        "label": o.label,
+        "name": name,
+        "points": int(o.points.shape[0]),
+        "center": [float(x) for x in o.points.mean(axis=0)],
+        **values,
+    }
+
+
 def _mean(values: list[float]) -> float:
     v = [x for x in values if np.isfinite(x)]
     return float(np.mean(v)) if v else float("nan")
@@ -293,47 +309,43 @@ def _object_changes(
             for k, (v, e) in enumerate(zip(votes, evidence, strict=True)):
                 seen[k] += int(e > 0)
                 absent[k] += int(v is None and e > 0)
-        # with one labeller's ids (truth masks) an id no baseline has is new where a baseline
-        # saw its place; otherwise its points must also find nothing there (saw through)
-        by_id = ac.identity == "instance_id" or (
-            ac.identity == "auto" and cfg.segmenter.source == "imported"
-        )
+        # with one labeller's ids (truth masks) an id in none of the baselines' masks is new
+        # where a baseline saw its place (as for η, anomap.change.extract); otherwise its
+        # points must also find nothing there (saw through)
+        known = set().union(*(b.present_ids for b in base)) if cfg.shared_ids else set()
         foreign = {
-            j for k, j in enumerate(unmatched) if seen[k] > 0 and (by_id or absent[k] == seen[k])
+            j
+            for k, j in enumerate(unmatched)
+            if seen[k] > 0 and (j not in known if cfg.shared_ids else absent[k] == seen[k])
         }
+    nan = float("nan")
     rows: dict[int, dict[str, Any]] = {}
     for j, r in per.items():
-        o = test.objects[j]
-        rows[j] = {
-            "object_id": j,
-            "label": o.label,
-            "name": names.get(j, ""),
-            "points": int(o.points.shape[0]),
-            "center": [float(x) for x in o.points.mean(axis=0)],
-            "displacement_mm": 1000.0 * _mean(r["D"]),
-            "displacement_corrected_mm": 1000.0 * _mean(r["Dc"]),
-            "delta_t_c": _mean(r["T"]),
-            "delta_t_spot_c": _mean(r["S"]),
-            "judged": bool(r["D"]),
-            "baselines_matched": int(r["matched"]),
-            "classes": [],
-        }
+        rows[j] = _object_row(
+            j,
+            test.objects[j],
+            names.get(j, ""),
+            displacement_mm=1000.0 * _mean(r["D"]),
+            displacement_corrected_mm=1000.0 * _mean(r["Dc"]),
+            delta_t_c=_mean(r["T"]),
+            delta_t_spot_c=_mean(r["S"]),
+            judged=bool(r["D"]),
+            baselines_matched=int(r["matched"]),
+            classes=[],
+        )
     for j in sorted(foreign):
-        o = test.objects[j]
-        rows[j] = {
-            "object_id": j,
-            "label": o.label,
-            "name": names.get(j, ""),
-            "points": int(o.points.shape[0]),
-            "center": [float(x) for x in o.points.mean(axis=0)],
-            "displacement_mm": float("nan"),
-            "displacement_corrected_mm": float("nan"),
-            "delta_t_c": float("nan"),
-            "delta_t_spot_c": float("nan"),
-            "judged": False,
-            "baselines_matched": 0,
-            "classes": ["foreign_object"],
-        }
+        rows[j] = _object_row(
+            j,
+            test.objects[j],
+            names.get(j, ""),
+            displacement_mm=nan,
+            displacement_corrected_mm=nan,
+            delta_t_c=nan,
+            delta_t_spot_c=nan,
+            judged=False,
+            baselines_matched=0,
+            classes=["foreign_object"],
+        )
     moved = [
         j
         for j, r in rows.items()

@@ -342,3 +342,12 @@ class ChangeConfig(_Model):
     association: AssociationConfig = AssociationConfig()
     features: FeatureConfig = FeatureConfig()
     classifier: ClassifierConfig = ClassifierConfig()
+
+    @property
+    def shared_ids(self) -> bool:
+        """Instance ids name the same object in every inspection (one labeller, e.g. the
+        simulator's truth masks): identity by id, and an id no baseline holds is new."""
+        ac = self.association
+        return ac.identity == "instance_id" or (
+            ac.identity == "auto" and self.segmenter.source == "imported"
+        )

@@ -603,9 +603,7 @@ def sample_features(
     vote_pts = [
         subsample(test.objects[j].points, max_points=ac.max_vote_points, seed=j) for j in test_ids
     ]
-    by_id = ac.identity == "instance_id" or (
-        ac.identity == "auto" and cfg.segmenter.source == "imported"
-    )
+    by_id = cfg.shared_ids
     # the global alignment to every baseline (seed Sec. 2.3.2), then the per-view change maps
     # on a second thread: NumPy, OpenCV and the k-d trees release the GIL, so on a 2-core
     # machine they overlap the object comparisons below (about 0.5 s of a sample's ~2 s)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple, TypeVar
 
@@ -197,15 +197,6 @@ def reproject_view(test: ViewGrid, base: ViewGrid, T_testmap_basemap: FloatArray
     return Reprojected(np.where(real, depth, np.nan), packed[..., 0], inst)
 
 
-def reproject_into(
-    test: ViewGrid, base: ViewGrid, T_testmap_basemap: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    """The baseline view's depth and thermal as the test camera would see them: (depth (h, w)
-    m, thermal (h, w) °C) on the test's grid (:func:`reproject_view` without the ids)."""
-    r = reproject_view(test, base, T_testmap_basemap)
-    return r.depth_m, r.thermal_c
-
-
 def nearest_view(T_test: FloatArray, T_bases: list[FloatArray]) -> int:
     """Index of the baseline pose (4, 4 each, same frame as T_test) whose optical axis is
     closest to the test's, ties by position."""
@@ -338,23 +329,29 @@ def _local_min(
     pipe beside a tile from making the tile look warm."""
     if half_px <= 0:
         return t
-    h, w = t.shape
-    r = half_px
-    big = np.inf
-    pad_t = np.full((h + 2 * r, w + 2 * r), big)
-    pad_t[r : r + h, r : r + w] = np.where(np.isfinite(t), t, big)
-    if ids is not None and centre_ids is not None:
-        pad_i = np.full((h + 2 * r, w + 2 * r), -1, dtype=np.int64)
-        pad_i[r : r + h, r : r + w] = ids
-    lo = np.full((h, w), big)
-    for dy in range(2 * r + 1):
-        for dx in range(2 * r + 1):
-            cand = pad_t[dy : dy + h, dx : dx + w]
-            if ids is not None and centre_ids is not None:
-                cand = np.where(pad_i[dy : dy + h, dx : dx + w] == centre_ids, cand, big)
-            np.minimum(lo, cand, out=lo)
+    lo = np.full(t.shape, np.inf)
+    for cand, cand_ids in _neighbours(t, ids, half_px):
+        if ids is not None and centre_ids is not None:
+            cand = np.where(cand_ids == centre_ids, cand, np.inf)
+        np.minimum(lo, cand, out=lo)
     out: FloatArray = np.where(np.isfinite(t), np.maximum(lo, t - max_drop_c), np.nan)
     return out
+
+
+def _neighbours(
+    t: FloatArray, ids: NDArray[np.int64] | None, half_px: int
+) -> Iterator[tuple[FloatArray, NDArray[np.int64]]]:
+    """For each offset of the (2 half_px + 1)² window, ``t`` (h, w) and ``ids`` (h, w; zeros
+    when None) moved by it: views of copies padded with +inf and id -1, NaN read as +inf."""
+    h, w = t.shape
+    r = half_px
+    pad_t = np.full((h + 2 * r, w + 2 * r), np.inf)
+    pad_t[r : r + h, r : r + w] = np.where(np.isfinite(t), t, np.inf)
+    pad_i = np.full((h + 2 * r, w + 2 * r), -1, dtype=np.int64)
+    pad_i[r : r + h, r : r + w] = 0 if ids is None else ids
+    for dy in range(2 * r + 1):
+        for dx in range(2 * r + 1):
+            yield pad_t[dy : dy + h, dx : dx + w], pad_i[dy : dy + h, dx : dx + w]
 
 
 def _beside_colder(
@@ -382,16 +379,9 @@ def _beside_colder(
     for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
         med[sid[a]] = float(np.median(st[a:b]))
     own = med[np.maximum(mask, 0)]
-    r = half_px
-    pad_t = np.full((h + 2 * r, w + 2 * r), np.inf)
-    pad_t[r : r + h, r : r + w] = np.where(np.isfinite(t), t, np.inf)
-    pad_i = np.full((h + 2 * r, w + 2 * r), -1, dtype=np.int64)
-    pad_i[r : r + h, r : r + w] = mask
     with np.errstate(invalid="ignore"):
-        for dy in range(2 * r + 1):
-            for dx in range(2 * r + 1):
-                other = pad_i[dy : dy + h, dx : dx + w] != mask
-                out |= other & (pad_t[dy : dy + h, dx : dx + w] < own - contrast_c)
+        for cand, cand_ids in _neighbours(t, mask, half_px):
+            out |= (cand_ids != mask) & (cand < own - contrast_c)
     return out
 
 

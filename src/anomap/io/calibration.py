@@ -126,13 +126,15 @@ def load_intrinsics_file(path: Path | str, *, camera: str | None = None) -> Came
     only/first one), a ROS camera_info YAML, or a libbeam JSON."""
     import yaml
 
+    from anomap.config.loading import parse_yaml
+
     path = Path(path)
     if not path.is_file():
         msg = f"intrinsics file {path} does not exist; fix intrinsics_file in the rig"
         raise CalibrationError(msg)
     try:
         text = path.read_text(encoding="utf-8")
-        data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+        data = json.loads(text) if path.suffix.lower() == ".json" else parse_yaml(text)
     except (OSError, ValueError, yaml.YAMLError) as err:
         msg = f"cannot parse intrinsics file {path}: {err}"
         raise CalibrationError(msg) from err

@@ -42,8 +42,9 @@ PngMode = Literal["instance", "class", "binary"]
 # PNG
 
 
-def _read_png_values(path: Path) -> NDArray[np.int64]:
-    """(H, W) integer pixel values of a 1/8/16-bit grey or palette PNG (palette: the indices)."""
+def _open_png(path: Path, *, palette_to_grey: bool = False) -> tuple[NDArray[Any], str]:
+    """(pixel array, PIL mode) of an image file; InputError when missing, FormatError when
+    unreadable. palette_to_grey: palette images as their grey levels, not their indices."""
     from PIL import Image, UnidentifiedImageError
 
     if not path.is_file():
@@ -53,10 +54,16 @@ def _read_png_values(path: Path) -> NDArray[np.int64]:
         with Image.open(path) as im:
             im.load()
             mode = im.mode
-            arr = np.asarray(im)
+            arr = np.asarray(im.convert("L") if palette_to_grey and mode == "P" else im)
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as err:
         msg = f"{path}: not a readable image ({str(err).splitlines()[0]})"
         raise FormatError(msg) from err
+    return arr, mode
+
+
+def _read_png_values(path: Path) -> NDArray[np.int64]:
+    """(H, W) integer pixel values of a 1/8/16-bit grey or palette PNG (palette: the indices)."""
+    arr, mode = _open_png(path)
     if mode in ("RGB", "RGBA", "LA"):
         chans = arr[:, :, :3] if mode != "LA" else arr[:, :, :1]
         if mode == "LA" or np.all(chans == chans[:, :, :1]):
@@ -132,18 +139,7 @@ def read_mask_png(
 
 
 def _read_binary_png(path: Path) -> NDArray[np.int64]:
-    from PIL import Image, UnidentifiedImageError
-
-    if not path.is_file():
-        msg = f"{path}: no such mask file"
-        raise InputError(msg)
-    try:
-        with Image.open(path) as im:
-            im.load()
-            arr = np.asarray(im.convert("L") if im.mode == "P" else im)
-    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as err:
-        msg = f"{path}: not a readable image ({str(err).splitlines()[0]})"
-        raise FormatError(msg) from err
+    arr, _ = _open_png(path, palette_to_grey=True)
     if arr.ndim == 3:
         arr = arr[:, :, : min(3, arr.shape[2])].max(axis=2)
     return (arr != 0).astype(np.int64)

@@ -8,6 +8,8 @@ the frame's pose.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -101,12 +103,20 @@ def finding_thumbnail(
             for x, y in px:
                 cv2.circle(big, (int(x), int(y)), 8, (0, 255, 0), 2, cv2.LINE_AA)
     if label:
-        cv2.putText(big, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(
-            big, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA
-        )
+        _caption(big, label)
     out: UInt8Array = np.asarray(big, dtype=np.uint8)
     return out
+
+
+def _caption(img: NDArray[Any], label: str) -> None:
+    """Write ``label`` in the top-left corner of ``img`` (in place), white on a black outline
+    so that it reads on any colour map."""
+    import cv2
+
+    for colour, thickness in (((0, 0, 0), 3), ((255, 255, 255), 1)):
+        cv2.putText(
+            img, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, colour, thickness, cv2.LINE_AA
+        )
 
 
 def mask_thumbnail(
@@ -134,9 +144,6 @@ def mask_thumbnail(
     contours, _ = cv2.findContours(big_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     cv2.drawContours(big, contours, -1, (0, 255, 0), 2, cv2.LINE_AA)
     if label:
-        cv2.putText(big, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(
-            big, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA
-        )
+        _caption(big, label)
     out: UInt8Array = np.asarray(big, dtype=np.uint8)
     return out
