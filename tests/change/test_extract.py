@@ -2,11 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from tests.change.synth import BAR_ID, BOX_ID, pose, render
 
-from anomap.change.associate import GlobalCloud, global_cloud, global_transform, vote_identities
+from anomap.change.associate import (
+    GlobalCloud,
+    global_cloud,
+    global_transform,
+    vote_evidence,
+    vote_identities,
+)
 from anomap.change.config import AssociationConfig, ChangeConfig, FeatureConfig, SegmenterConfig
 from anomap.change.extract import prepare_inspection, sample_features
 
@@ -39,6 +47,7 @@ def test_unchanged_sample_reads_no_change(baselines: list) -> None:
     fv = sample_features(test, baselines, CFG).features
     assert fv.eta == 0.0
     assert fv.delta_d_raw_m < 0.005
+    assert fv.delta_d_plane_excess_m < 0.002
     assert abs(fv.delta_t_rel_c) < 0.1
     assert fv.n_baselines == 2
 
@@ -53,6 +62,8 @@ def test_box_moved_15_mm_toward_the_camera(baselines: list) -> None:
         assert o.distance_m == pytest.approx(0.015, abs=0.004)
     assert sf.features.delta_d_raw_m == pytest.approx(0.015, abs=0.004)
     assert sf.features.delta_d_excess_m == pytest.approx(0.015, abs=0.005)
+    # the box's front face moved along its normal: point to plane reads the shift itself
+    assert sf.features.delta_d_plane_excess_m == pytest.approx(0.015, abs=0.003)
     # the Hausdorff distance of the same pair is at least as large
     assert sf.features.delta_h_m >= sf.features.delta_d_raw_m
 
@@ -123,6 +134,19 @@ def test_vote_identities_through_the_baseline_views() -> None:
         [box_pts, air], np.eye(4), base, depth_tolerance_m=0.05, min_vote_fraction=0.3
     )
     assert ids == [BOX_ID, None]
+
+
+def test_a_baseline_mask_without_depth_is_evidence_only_when_asked() -> None:
+    # the baseline's depth camera returned nothing where the box is (a tile at a grazing
+    # angle), but its mask shows the box there: with colour masks the place was seen
+    base = [dataclasses.replace(c, depth_m=np.full_like(c.depth_m, np.nan)) for c in _inspection(3)]
+    box_pts = np.array([[0.0, 0.0, 1.75], [0.1, 0.1, 1.75]])
+    kw = {"depth_tolerance_m": 0.05, "min_vote_fraction": 0.3}
+    ids, evidence = vote_evidence([box_pts], np.eye(4), base, **kw)
+    assert ids == [None] and evidence == [0]
+    ids, evidence = vote_evidence([box_pts], np.eye(4), base, masks_without_depth=True, **kw)
+    assert ids == [None]  # no votes without depth: the mask is evidence, not a match
+    assert evidence[0] == 2 * len(base)
 
 
 def test_geometric_segmenter_and_reprojection_find_the_foreign_object() -> None:

@@ -15,7 +15,10 @@ from anomap.change.features import (
     hausdorff_distance,
     history_score,
     mask_missing_ratio,
+    nn_distances,
+    pca_normals,
     percentile_distance,
+    plane_distances,
     ring_contrast,
     spot_contrast,
 )
@@ -44,6 +47,32 @@ def test_box_moved_15_mm_reads_15_mm() -> None:
     # the faces normal to the shift are 15 mm apart; in-plane faces slide along themselves
     assert d == pytest.approx(0.015, abs=0.0015)
     assert percentile_distance(box, box, percentile=90) == pytest.approx(0.0, abs=1e-12)
+
+
+def _plane_samples(spacing_m: float, *, offset_m: tuple[float, float], z_m: float) -> np.ndarray:
+    g = np.arange(0.0, 0.6, spacing_m)
+    u, v = np.meshgrid(g + offset_m[0], g + offset_m[1])
+    return np.column_stack([u.ravel(), v.ravel(), np.full(u.size, z_m)])
+
+
+def test_plane_distance_sees_a_normal_shift_through_the_sampling() -> None:
+    # two 8 mm samplings of a tile half a spacing apart in-plane, the second 5 mm lower: point
+    # to point the sampling alone is ~6 mm, point to plane it is the 5 mm shift
+    base = _plane_samples(0.008, offset_m=(0.0, 0.0), z_m=0.0)
+    same = _plane_samples(0.008, offset_m=(0.004, 0.004), z_m=0.0)
+    moved = _plane_samples(0.008, offset_m=(0.004, 0.004), z_m=-0.005)
+    normals = pca_normals(base)
+    assert np.allclose(np.abs(normals[:, 2]), 1.0)
+    inner = (np.abs(moved[:, :2] - 0.3) < 0.25).all(axis=1)  # away from the tile's edge
+    for q, want in ((same, 0.0), (moved, 0.005)):
+        d_pp, nn = nn_distances(q[inner], base, return_index=True)
+        d_pl = plane_distances(q[inner], base, normals, nn)
+        assert np.percentile(d_pl, 90) == pytest.approx(want, abs=2e-4)
+        assert np.percentile(d_pp, 90) > want + 0.002  # the sampling's share
+    # nothing within reach reads the cap
+    far = np.array([[5.0, 5.0, 5.0]])
+    _, nn = nn_distances(far, base, max_distance_m=0.1, return_index=True)
+    assert plane_distances(far, base, normals, nn, max_distance_m=0.1)[0] == 0.1
 
 
 def test_percentile_distance_is_robust_to_outliers_and_partial_views() -> None:

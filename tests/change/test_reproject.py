@@ -8,13 +8,18 @@ import pytest
 
 from anomap.change.reproject import (
     ViewGrid,
+    _fill_depth,
+    _fill_planes,
     cold_patch_excess,
     history_floor,
+    object_planes,
+    planes_in_camera,
     reproject_view,
     splat,
     view_changes,
     view_grid,
 )
+from anomap.core.transforms import transform_points
 
 # the L515's depth camera (640 x 480, 70 degrees across): a 3 cm patch at 2 m holds ~10
 # pixels of the stride-2 view grid, as in the plenum
@@ -149,3 +154,59 @@ def test_a_cold_spot_seen_by_one_baseline_only_is_not_judged() -> None:
     seen = view_changes([_wall(patch_c=-1.5, seed=9)], [[_wall(seed=1)], [_wall(seed=2)]], T)
     assert seen.cold_patch_c < -1.2
     assert wet.cold_patch_c > -0.15
+
+
+def test_a_tile_without_returns_is_filled_on_the_ceiling_plane() -> None:
+    # a suspended ceiling at z = 2.72 m (map), seen from a camera at the origin looking along
+    # +x: tile 1 has points, tile 2 none (too oblique for the depth camera) and takes the
+    # ceiling's plane from its class; a pipe (id 3) is not flat and gets no plane
+    rng = np.random.default_rng(0)
+    tile1 = np.column_stack([rng.uniform(2, 3, 400), rng.uniform(-1, 1, 400), np.full(400, 2.72)])
+    a = rng.uniform(0, 2 * np.pi, 400)
+    pipe = np.column_stack([rng.uniform(2, 3, 400), 0.05 * np.cos(a), 1.0 + 0.05 * np.sin(a)])
+    labels = {1: "ceiling_tile", 2: "ceiling_tile", 3: "pipe"}
+    planes = object_planes({1: tile1, 3: pipe}, labels)
+    assert set(planes) == {1, 2}
+    assert abs(planes[2].normal[2]) == pytest.approx(1.0)
+    assert abs(planes[2].offset_m) == pytest.approx(2.72, abs=1e-6)
+    # camera optical frame: z along map +x, x along map -y, y along map -z
+    T = np.eye(4)
+    T[:3, :3] = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    h, w = 60, 80
+    rays = _rays().reshape(H, W, 3)[:h, :w].reshape(-1, 3)  # the upper left: looking up
+    mask = np.full((h, w), 2, dtype=np.int64)
+    mask[:, w // 2 :] = 3
+    d = np.full((h, w), np.nan)
+    planes_cam = planes_in_camera(planes, T)
+    out = _fill_planes(d, mask, rays, np.ones((h, w), bool), planes_cam, max_depth_m=50.0)
+    p_map = transform_points(T, rays * out.reshape(-1, 1))
+    on_tile = mask.reshape(-1) == 2
+    assert np.allclose(p_map[on_tile, 2], 2.72, atol=1e-9)
+    assert np.isnan(out.reshape(-1)[~on_tile]).all()
+    # beyond the depth range nothing is filled
+    near = _fill_planes(d, mask, rays, np.ones((h, w), bool), planes_cam, max_depth_m=1.0)
+    assert np.isnan(near).all()
+
+
+def test_a_hole_takes_the_depth_of_its_own_instance() -> None:
+    # the flange (id 1) returns only in its left part; right of it a wall (id 2) 3 m behind
+    # returns everywhere. The flange's holes border the wall's returns, yet take the flange's
+    h, w = 20, 40
+    d = np.full((h, w), np.nan)
+    mask = np.ones((h, w), dtype=np.int64)
+    mask[:, 30:] = 2
+    d[:, :18] = 2.0
+    d[:, 30:] = 5.0
+    want = np.ones((h, w), dtype=bool)
+    same = _fill_depth(d, want, max_px=12, mask=mask)
+    assert np.all(same[:, :30] == 2.0)
+    anyone = _fill_depth(d, want, max_px=12)  # without ids: whichever return is nearest
+    assert np.all(anyone[:, 24:30] == 5.0)
+    # no return of its own within reach: the nearest of any instance's, as before
+    d[:, 5:18] = np.nan  # id 1 keeps returns in columns 0-4 only
+    mixed = _fill_depth(d, want, max_px=12, mask=mask)
+    assert np.all(mixed[:, 5:17] == 2.0)  # within 12 px of its own
+    assert np.all(mixed[:, 24:30] == 5.0)  # beyond: the wall's, the nearest of any
+    # large ids (the geometric segmenter's per-capture strides) work the same
+    big = np.where(mask == 1, 300_001, 300_002)
+    assert np.array_equal(_fill_depth(d, want, max_px=12, mask=big), mixed, equal_nan=True)

@@ -305,6 +305,7 @@ def _object_changes(
                 b.captures,
                 depth_tolerance_m=ac.depth_tolerance_m,
                 min_vote_fraction=ac.min_vote_fraction,
+                masks_without_depth=cfg.shared_ids,
             )
             for k, (v, e) in enumerate(zip(votes, evidence, strict=True)):
                 seen[k] += int(e > 0)

@@ -152,6 +152,7 @@ def vote_evidence(
     *,
     depth_tolerance_m: float,
     min_vote_fraction: float,
+    masks_without_depth: bool = False,
 ) -> tuple[list[int | None], list[int]]:
     """The baseline instance id of each test object, or None where it is missing (Eq. 4).
 
@@ -163,6 +164,13 @@ def vote_evidence(
     matched when its best id gets at least ``min_vote_fraction`` of its votes. Returns the ids
     (None: unmatched) and each object's number of votes (0: the baseline never saw its place,
     which is no evidence that it is missing).
+
+    masks_without_depth: also count, in the evidence (not the votes), points that fall on a
+    baseline mask pixel without a depth return. For labellers whose masks come from colour
+    (the seed's SAM3, the simulator's truth) the camera saw *some* object there: a steel bar
+    on a ceiling tile seen at 80 degrees from the tile's normal has depth where the tile
+    returns none, and the baselines' masks show the bare tile there (ours; the seed's η is a
+    2D mask comparison and needs no depth at all).
     """
     n_obj = len(object_points)
     if n_obj == 0:
@@ -175,6 +183,7 @@ def vote_evidence(
     votes: dict[tuple[int, int], int] = {}
     absent = np.zeros(n_obj, dtype=np.int64)
     total = np.zeros(n_obj, dtype=np.int64)
+    blind = np.zeros(n_obj, dtype=np.int64)
     for cap in baseline:
         if cap.instance_mask is None:
             continue
@@ -195,6 +204,8 @@ def vote_evidence(
         through = seen & (d > z + depth_tolerance_m)
         ids = cap.instance_mask[v, u]
         o = owner[idx]
+        if masks_without_depth:
+            np.add.at(blind, o[~seen & (ids > 0)], 1)
         np.add.at(absent, o[through], 1)
         np.add.at(total, o[through], 1)
         np.add.at(total, o[agree], 1)
@@ -212,7 +223,7 @@ def vote_evidence(
         inst, c = best[j]
         ok_match = total[j] > 0 and inst > 0 and c >= min_vote_fraction * total[j]
         out.append(inst if ok_match else None)
-    return out, [int(t) for t in total]
+    return out, [int(t) for t in total + blind]
 
 
 def match_by_id(test_ids: list[int], baseline_ids: set[int]) -> list[int | None]:

@@ -30,6 +30,7 @@ FEATURE_SETS: dict[str, tuple[str, ...]] = {
     "anomap": (
         "eta",
         "delta_d_excess_m",
+        "delta_d_plane_excess_m",
         "view_near_area_m2",
         "view_far_area_m2",
         "view_cold_patch_excess_c",
@@ -39,8 +40,9 @@ FEATURE_SETS: dict[str, tuple[str, ...]] = {
 }
 
 #: The same comparisons for our feature set (Tables 6-8): Hausdorff instead of the history-aware
-#: percentile distance; the object-level absolute thermal differences instead of the per-view
-#: relative ones; without the ambient temperature and humidity.
+#: percentile distances (point to point and point to plane); the object-level absolute thermal
+#: differences instead of the per-view relative ones; without the ambient temperature and
+#: humidity.
 ANOMAP_VARIANTS: dict[str, tuple[str, ...]] = {
     "anomap_hausdorff": (
         "eta",
@@ -54,6 +56,7 @@ ANOMAP_VARIANTS: dict[str, tuple[str, ...]] = {
     "anomap_absolute": (
         "eta",
         "delta_d_excess_m",
+        "delta_d_plane_excess_m",
         "view_near_area_m2",
         "view_far_area_m2",
         "delta_t_abs_c",
@@ -63,6 +66,7 @@ ANOMAP_VARIANTS: dict[str, tuple[str, ...]] = {
     "anomap_no_env": (
         "eta",
         "delta_d_excess_m",
+        "delta_d_plane_excess_m",
         "view_near_area_m2",
         "view_far_area_m2",
         "view_cold_patch_excess_c",
@@ -73,6 +77,7 @@ ANOMAP_VARIANTS: dict[str, tuple[str, ...]] = {
 _GEOMETRY = {
     "eta",
     "delta_d_excess_m",
+    "delta_d_plane_excess_m",
     "delta_h_m",
     "view_near_area_m2",
     "view_far_area_m2",
@@ -280,9 +285,10 @@ class FeatureConfig(_Model):
     partial wetting, "small droplets covered a specific section", Sec. 2.2; 10-20 cm across
     in the simulator, of which a beam flange seen at a grazing angle shows a strip a few
     centimetres wide)."""
-    view_patch_min_pixels: Annotated[int, Field(ge=1)] = 4
+    view_patch_min_pixels: Annotated[int, Field(ge=1)] = 3
     """Fewest view pixels of a patch (ours: a 3 cm patch at 3 m holds ~5 on a facing
-    surface)."""
+    surface, but only 2-3 of one view row on a ceiling tile seen 80 degrees off its normal,
+    where a wet patch 18 cm across shows as a single cold row; 4 lost those)."""
     view_pixel_clip_c: Annotated[float, Field(gt=0)] = 3.0
     """Each pixel's relative change is clipped to this before the patch mean (ours: a pixel
     whose thermal sample lies on a neighbouring hot or chilled member, by parallax, moves its

@@ -43,6 +43,8 @@ from anomap.change.features import (
     local_departure,
     mask_missing_ratio,
     nn_distances,
+    pca_normals,
+    plane_distances,
     point_spacing_m,
     ring_contrast,
     subsample,
@@ -52,6 +54,7 @@ from anomap.change.reproject import (
     ViewGrid,
     cold_patch_excess,
     history_floor,
+    object_planes,
     view_changes,
     view_grid,
 )
@@ -90,6 +93,7 @@ class ObjectData:
     views: int
     label: str = ""
     _tree: Any = field(default=None, repr=False)
+    _normals: FloatArray | None = field(default=None, repr=False)
     _spacing_m: float | None = field(default=None, repr=False)
     _queries: dict[int, FloatArray] = field(default_factory=dict, repr=False)
     _spots: FloatArray | None = field(default=None, repr=False)
@@ -123,6 +127,13 @@ class ObjectData:
             self._spacing_m = point_spacing_m(self.points, tree=self.tree())
         return self._spacing_m
 
+    def normals(self) -> FloatArray:
+        """(N, 3) unit normals of the points (PCA of the 8 nearest; kept). Needed only for
+        baseline objects: the plane distance is measured from the test onto a baseline."""
+        if self._normals is None:
+            self._normals = pca_normals(self.points, tree=self.tree(), k=8)
+        return self._normals
+
     def tree(self) -> Any:
         from scipy.spatial import cKDTree
 
@@ -146,10 +157,10 @@ class PreparedInspection:
     the small instances were dropped (empty for the geometric segmenter's per-capture ids)."""
     views: list[ViewGrid] = field(default_factory=list, repr=False)
     """The captures on the per-view grid (anomap.change.reproject), when computed."""
-    pair_cache: dict[tuple[int, int, int], float] = field(default_factory=dict, repr=False)
+    pair_cache: dict[tuple[int, int, int, bool], float] = field(default_factory=dict, repr=False)
     """Percentile distances of this baseline's objects to other baselines' (by the other
-    baseline's index and the two ids), kept across samples: they do not depend on the
-    test."""
+    baseline's index, the two ids and whether point-to-plane), kept across samples: they do
+    not depend on the test."""
     view_floor_cache: dict[tuple[str, ...], ViewChange] = field(default_factory=dict, repr=False)
     """This baseline's view changes against the other baselines (by their names): per object
     its coldest patch, kept across samples
@@ -327,6 +338,9 @@ def prepare_inspection(
     temps_e = np.array([c.temperature_c for c in captures], dtype=np.float64)
     hums_e = np.array([c.humidity for c in captures], dtype=np.float64)
     cloud = global_cloud(np.concatenate(glob), cfg.association)
+    planes = (
+        object_planes({k: o.points for k, o in objects.items()}, labels) if fc.view_change else {}
+    )
     views = (
         [
             view_grid(
@@ -337,6 +351,8 @@ def prepare_inspection(
                 c.depth_camera.K,
                 c.T_map_cam,
                 stride=fc.view_stride,
+                planes_map=planes,
+                max_depth_m=cfg.capture.max_depth_m,
             )
             for c in seg
         ]
@@ -405,8 +421,10 @@ def _compare_object(
     T: FloatArray,
     T_inv: FloatArray,
     cfg: ChangeConfig,
-) -> tuple[float, float, float, float, bool]:
-    """(D, H, spot relative, spot absolute, judged) of one test object against its match."""
+) -> tuple[float, float, float, float, bool, float]:
+    """(D, H, spot relative, spot absolute, judged, point-to-plane D) of one test object
+    against its match (the last: the 90th percentile of features.plane_distances from the
+    test onto the baseline)."""
     fc = cfg.features
     n_a, n_b = obj.points.shape[0], base.points.shape[0]
     judged = (
@@ -416,7 +434,15 @@ def _compare_object(
     )
     qa_moved = transform_points(T, obj.query_points(fc.max_query_points))
     qb_back = transform_points(T_inv, base.query_points(fc.max_query_points))
-    dab = nn_distances(qa_moved, base.tree(), max_distance_m=fc.max_distance_m)
+    dab, nn_ab = nn_distances(
+        qa_moved, base.tree(), max_distance_m=fc.max_distance_m, return_index=True
+    )
+    dp = directed_percentile(
+        plane_distances(
+            qa_moved, base.points, base.normals(), nn_ab, max_distance_m=fc.max_distance_m
+        ),
+        percentile=fc.percentile,
+    )
     dba = nn_distances(qb_back, obj.tree(), max_distance_m=fc.max_distance_m)
     d = min(
         directed_percentile(dab, percentile=fc.percentile),
@@ -452,7 +478,7 @@ def _compare_object(
         spot_abs = obj.pixel_percentile_c(fc.spot_percentile) - base.pixel_percentile_c(
             fc.spot_percentile
         )
-    return d, h, spot, spot_abs, judged
+    return d, h, spot, spot_abs, judged, dp
 
 
 def _history_excess(
@@ -461,11 +487,15 @@ def _history_excess(
     baselines: list[PreparedInspection],
     alignments: list[GlobalAlignment],
     cfg: ChangeConfig,
+    *,
+    plane: bool = False,
 ) -> float:
     """Ours: the largest (mean test-to-baseline distance - mean baseline-to-baseline distance)
     of an object, m: how much more the object differs from its history than its history
     differs within itself (sampling, view and noise alike cancel). Needs two baselines; with
-    one it is the largest test-to-baseline distance. DR: (n baselines, m objects)."""
+    one it is the largest test-to-baseline distance. DR: (n baselines, m objects) distances;
+    plane: they are point-to-plane distances (:func:`features.plane_distances`), and so are
+    the baselines' among themselves (the mean of both directions)."""
     n, m = DR.shape
     if n < 2:
         return aggregate(DR, over_objects="max")
@@ -481,8 +511,22 @@ def _history_excess(
                 ia, ib = int(matched[a, j]), int(matched[b, j])
                 if ia < 0 or ib < 0 or not (np.isfinite(DR[a, j]) and np.isfinite(DR[b, j])):
                     continue
-                key = (b, ia, ib)
+                key = (b, ia, ib, plane)
                 cache = baselines[a].pair_cache
+                if key not in cache and plane:
+                    T = alignments[a].T_base_test @ np.linalg.inv(alignments[b].T_base_test)
+                    oa, ob = baselines[a].objects[ia], baselines[b].objects[ib]
+                    both = []
+                    for src, dst, M in ((ob, oa, T), (oa, ob, np.linalg.inv(T))):
+                        q = transform_points(M, src.query_points(fc.max_query_points))
+                        _, nn = nn_distances(
+                            q, dst.tree(), max_distance_m=fc.max_distance_m, return_index=True
+                        )
+                        dpl = plane_distances(
+                            q, dst.points, dst.normals(), nn, max_distance_m=fc.max_distance_m
+                        )
+                        both.append(directed_percentile(dpl, percentile=fc.percentile))
+                    cache[key] = float(np.mean(both))
                 if key not in cache:
                     # T_a_b = T_a_test @ T_test_b
                     T = alignments[a].T_base_test @ np.linalg.inv(alignments[b].T_base_test)
@@ -596,6 +640,7 @@ def sample_features(
     judged_geo = np.zeros(n)
     judged_th = np.zeros(n)
     DR = np.full((n, m), np.nan)
+    DP = np.full((n, m), np.nan)
     matched = np.full((n, m), -1, dtype=np.int64)
     alignments: list[GlobalAlignment] = []
     comparisons: list[ObjectComparison] = []
@@ -621,6 +666,7 @@ def sample_features(
             base.captures,
             depth_tolerance_m=ac.depth_tolerance_m,
             min_vote_fraction=ac.min_vote_fraction,
+            masks_without_depth=by_id,
         )
         matches = match_by_id(test_ids, set(base.objects)) if by_id else votes
         for j, (tid, bid) in enumerate(zip(test_ids, matches, strict=True)):
@@ -635,12 +681,12 @@ def sample_features(
                     missing[i] += 1
                 continue
             obj, bobj = test.objects[tid], base.objects[bid]
-            d, h, spot, spot_abs, judged = _compare_object(obj, bobj, T, T_inv, cfg)
+            d, h, spot, spot_abs, judged, dp = _compare_object(obj, bobj, T, T_inv, cfg)
             matched[i, j] = bid
             if judged:
                 spacing = max(obj.spacing_m(), bobj.spacing_m())
                 D[i, j] = density_corrected(d, spacing, percentile=cfg.features.percentile)
-                DR[i, j], H[i, j] = d, h
+                DR[i, j], H[i, j], DP[i, j] = d, h, dp
                 judged_geo[i] += 1
             if math.isfinite(obj.rel_contrast_c) and math.isfinite(bobj.rel_contrast_c):
                 TR[i, j] = obj.rel_contrast_c - bobj.rel_contrast_c
@@ -666,6 +712,7 @@ def sample_features(
                     )
                 )
     excess = _history_excess(DR, matched, baselines, alignments, cfg)
+    plane_excess = _history_excess(DP, matched, baselines, alignments, cfg, plane=True)
     vc, cold_excess = view_job.result()
     dte, dhe = ambient_deltas(
         test.temperature_c,
@@ -707,13 +754,14 @@ def sample_features(
         view_cold_patch_c=vc.cold_patch_c if vc else 0.0,
         view_cold_object_c=vc.cold_object_c if vc else 0.0,
         view_cold_patch_excess_c=cold_excess,
+        delta_d_plane_excess_m=plane_excess,
     )
     return SampleFeatures(fv, tuple(alignments), tuple(comparisons))
 
 
 # --- a dataset -----------------------------------------------------------------------------------
 
-FEATURE_FILE_FORMAT = 9
+FEATURE_FILE_FORMAT = 14
 
 #: ``(stage, done, total)`` after each sample.
 DatasetProgress = Callable[[str, int, int], None]

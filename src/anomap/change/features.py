@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import MISSING, asdict, dataclass, fields
-from typing import Any, Literal
+from typing import Any, Literal, overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,22 +38,87 @@ def subsample(points: FloatArray, *, max_points: int, seed: int = 0) -> FloatArr
     return points[idx]
 
 
+@overload
 def nn_distances(
-    query: FloatArray, reference: FloatArray | Any, *, max_distance_m: float = math.inf
-) -> FloatArray:
+    query: FloatArray,
+    reference: FloatArray | Any,
+    *,
+    max_distance_m: float = ...,
+    return_index: Literal[False] = ...,
+) -> FloatArray: ...
+@overload
+def nn_distances(
+    query: FloatArray,
+    reference: FloatArray | Any,
+    *,
+    max_distance_m: float = ...,
+    return_index: Literal[True],
+) -> tuple[FloatArray, NDArray[np.intp]]: ...
+def nn_distances(
+    query: FloatArray,
+    reference: FloatArray | Any,
+    *,
+    max_distance_m: float = math.inf,
+    return_index: bool = False,
+) -> FloatArray | tuple[FloatArray, NDArray[np.intp]]:
     """Distance (M,) from each query point (M, 3) to its nearest reference point.
 
     reference: (N, 3) points or a prebuilt ``scipy.spatial.cKDTree`` of them. Distances are
     capped at ``max_distance_m`` (a point without a neighbour that close reads that value).
+    return_index: also the neighbour's index (M,), N where there is none that close.
     """
     from scipy.spatial import cKDTree
 
     tree = reference if isinstance(reference, cKDTree) else cKDTree(np.asarray(reference))
     if query.shape[0] == 0:
-        return np.zeros(0)
+        empty = np.zeros(0)
+        return (empty, np.zeros(0, dtype=np.intp)) if return_index else empty
     bound = max_distance_m if math.isfinite(max_distance_m) else np.inf
-    d, _ = tree.query(query, k=1, distance_upper_bound=bound)
+    d, idx = tree.query(query, k=1, distance_upper_bound=bound)
     out: FloatArray = np.minimum(np.asarray(d, dtype=np.float64), max_distance_m)
+    return (out, np.asarray(idx, dtype=np.intp)) if return_index else out
+
+
+def pca_normals(points: FloatArray, *, tree: Any | None = None, k: int = 8) -> FloatArray:
+    """(N, 3) unit normals of points (N, 3): the least-variance axis of each point's ``k``
+    nearest neighbours (itself included). Open3D's estimate_normals does the same; this one
+    reuses the caller's k-d tree."""
+    from scipy.spatial import cKDTree
+
+    n = points.shape[0]
+    if n < 3:
+        return np.tile(np.array([0.0, 0.0, 1.0]), (n, 1))
+    t = tree if tree is not None else cKDTree(points)
+    _, idx = t.query(points, k=min(k, n))
+    nb = points[idx]
+    c = nb - nb.mean(axis=1, keepdims=True)
+    cov = np.einsum("nki,nkj->nij", c, c)
+    _, vec = np.linalg.eigh(cov)
+    out: FloatArray = np.ascontiguousarray(vec[:, :, 0])
+    return out
+
+
+def plane_distances(
+    query: FloatArray,
+    points: FloatArray,
+    normals: FloatArray,
+    nn: NDArray[np.intp],
+    *,
+    max_distance_m: float = math.inf,
+) -> FloatArray:
+    """(M,) distance of each query point (M, 3) to the tangent plane of its nearest reference
+    point (``nn`` (M,) into ``points`` (N, 3) and their unit ``normals``; N: none), capped.
+
+    Ours, beside Eq. 8's point-to-point distance: two samplings of one surface are apart by
+    about their spacing point to point (~8 mm for the plenum's duct at 2 m, as much as the
+    seed's smallest displacement) but only by the depth noise along the normal. A shift
+    within the surface's own plane does not show here; the point-to-point distance and the
+    per-view maps see those."""
+    out = np.full(query.shape[0], max_distance_m, dtype=np.float64)
+    ok = nn < points.shape[0]
+    if ok.any():
+        d = np.abs(np.einsum("ij,ij->i", query[ok] - points[nn[ok]], normals[nn[ok]]))
+        out[ok] = np.minimum(d, max_distance_m)
     return out
 
 
@@ -341,7 +406,9 @@ class FeatureVector:
     eta: mask missing ratio (Eq. 4). delta_d_raw_m: percentile distance aggregated (Eq. 5, 8);
     delta_d_m: the same, each object's distance density-corrected (ours); delta_d_excess_m:
     ours, an object's distance to the baselines less the baselines' distances to each other,
-    the largest; delta_h_m: the same with the Hausdorff distance (Eq. 7, Table 6).
+    the largest; delta_h_m: the same with the Hausdorff distance (Eq. 7, Table 6);
+    delta_d_plane_excess_m: ours, the excess of the point-to-plane distance from the test onto
+    each baseline over the baselines' own (plane_distances).
     delta_t_rel_c: relative thermal difference (Fig. 9), the coldest object (Eq. 5 with
     min); delta_t_abs_c: the absolute object-mean difference (Table 7). delta_t_spot_c: ours,
     the coldest local spot's change (same 3D spot, features.local_departure); delta_t_spot_abs_c:
@@ -388,6 +455,7 @@ class FeatureVector:
     view_cold_patch_c: float = 0.0
     view_cold_object_c: float = 0.0
     view_cold_patch_excess_c: float = 0.0
+    delta_d_plane_excess_m: float = 0.0
 
     @classmethod
     def names(cls) -> tuple[str, ...]:

@@ -71,9 +71,15 @@ def view_grid(
     thermal_edge_c: float = 4.0,
     thermal_edge_px: int = 1,
     fill_px: int = 12,
+    planes_map: Mapping[int, Plane] | None = None,
+    max_depth_m: float = 6.0,
 ) -> ViewGrid:
     """A capture (full-resolution depth (H, W), thermal (H, W), mask (H, W), rays (H*W, 3), K
-    of the full frame) subsampled on every ``stride``-th row and column."""
+    of the full frame) subsampled on every ``stride``-th row and column.
+
+    Pixels without a return that the thermal camera sees get a depth (``filled``: they carry
+    thermal only): on their instance's plane (``planes_map``, map frame, object_planes) when
+    it has one, else the nearest return's within ``fill_px``."""
     h, w = depth_m.shape
     d = np.asarray(depth_m, dtype=np.float64)[::stride, ::stride]
     t = np.asarray(thermal_c, dtype=np.float64)[::stride, ::stride]
@@ -81,7 +87,12 @@ def view_grid(
     if thermal_edge_c > 0 and thermal_edge_px > 0:
         t = _drop_thermal_edges(t, thermal_edge_c, thermal_edge_px)
     r = rays_z1.reshape(h, w, 3)[::stride, ::stride].reshape(-1, 3)
-    d_all = _fill_depth(d, np.isfinite(t), max_px=fill_px)
+    want = np.isfinite(t)
+    d_all = d
+    if planes_map:
+        planes = planes_in_camera(planes_map, np.asarray(T_map_cam, dtype=np.float64))
+        d_all = _fill_planes(d, m, r, want, planes, max_depth_m=max_depth_m)
+    d_all = _fill_depth(d_all, want, max_px=fill_px, mask=m)
     flat = np.flatnonzero(np.isfinite(d_all.reshape(-1)))
     pts = r[flat] * d_all.reshape(-1)[flat, None]
     filled = ~np.isfinite(d.reshape(-1)[flat])
@@ -100,17 +111,162 @@ def view_grid(
     return ViewGrid(d, t, m, Ks, T, pts, flat, filled, values)
 
 
-def _fill_depth(d: FloatArray, want: NDArray[np.bool_], *, max_px: int) -> FloatArray:
+class Plane(NamedTuple):
+    """The plane ``normal . p = offset_m`` (unit normal (3,)) in some frame."""
+
+    normal: FloatArray
+    offset_m: float
+
+
+def object_planes(
+    points: Mapping[int, FloatArray],
+    labels: Mapping[int, str],
+    *,
+    min_points: int = 50,
+    max_rms_m: float = 0.005,
+    max_group_points: int = 20000,
+) -> dict[int, Plane]:
+    """The plane each instance lies on, where it is flat (map frame): its own points (id ->
+    (N, 3)) when it has ``min_points`` of them within ``max_rms_m`` RMS of one plane; else,
+    for a labelled instance, the plane of all instances of its class when they lie on one
+    (a suspended ceiling's tiles) and its own few points agree with it. Instances of neither
+    kind (ducts, pipes, beams, walls of a room) get none.
+
+    Ours, for :func:`view_grid`: the L515 returns almost nothing from a ceiling tile seen
+    more than ~78 degrees off its normal (2-5 of ~450 view pixels in the plenum), but the
+    thermal camera sees it."""
+    out: dict[int, Plane] = {}
+
+    def fit(p: FloatArray) -> Plane | None:
+        if p.shape[0] < max(min_points, 3):
+            return None
+        c = p.mean(axis=0)
+        _, sv, vt = np.linalg.svd(p - c, full_matrices=False)
+        if sv[2] / math.sqrt(p.shape[0]) > max_rms_m:
+            return None
+        n = vt[2]
+        return Plane(n, float(n @ c))
+
+    for oid, p in points.items():
+        plane = fit(p)
+        if plane is not None:
+            out[oid] = plane
+    groups: dict[str, list[int]] = {}
+    for oid, lab in labels.items():
+        if lab:
+            groups.setdefault(lab, []).append(oid)
+    rng = np.random.default_rng(0)
+    for members in groups.values():
+        todo = [i for i in members if i not in out]
+        if not todo:
+            continue
+        have = [points[i] for i in members if i in points and points[i].shape[0]]
+        if not have:
+            continue
+        p = np.concatenate(have)
+        if p.shape[0] > max_group_points:
+            p = p[rng.choice(p.shape[0], max_group_points, replace=False)]
+        plane = fit(p)
+        if plane is None:
+            continue
+        for oid in todo:
+            own = points.get(oid)
+            if own is not None and own.shape[0]:
+                off = np.abs(own @ plane.normal - plane.offset_m)
+                if float(off.max()) > 2.0 * max_rms_m:
+                    continue
+            out[oid] = plane
+    return out
+
+
+def _fill_planes(
+    d: FloatArray,
+    mask: NDArray[np.int64],
+    rays_z1: FloatArray,
+    want: NDArray[np.bool_],
+    planes_cam: Mapping[int, Plane],
+    *,
+    max_depth_m: float,
+) -> FloatArray:
+    """Depth (h, w) with the holes where ``want`` holds and the pixel's instance has a plane
+    (camera frame) filled by the intersection of the pixel's ray (rays_z1 (h*w, 3)) with
+    it, where that lies in front of the camera within ``max_depth_m``.
+
+    Ours: a wet patch on a tile the depth camera returns nothing from (see object_planes)
+    had only the nearest other surface's depth, which put its 3D patch and its place in the
+    baselines' views on the wrong surface."""
+    holes = want & ~np.isfinite(d) & (mask > 0)
+    if not holes.any() or not planes_cam:
+        return d
+    out = d.copy()
+    ids = mask.reshape(-1)
+    hole_idx = np.flatnonzero(holes.reshape(-1))
+    hole_ids = ids[hole_idx]
+    for oid in np.unique(hole_ids).tolist():
+        plane = planes_cam.get(int(oid))
+        if plane is None:
+            continue
+        at = hole_idx[hole_ids == oid]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = plane.offset_m / (rays_z1[at] @ plane.normal)
+        ok = np.isfinite(z) & (z > 0) & (z <= max_depth_m)
+        out.reshape(-1)[at[ok]] = z[ok]
+    return out
+
+
+def planes_in_camera(planes_map: Mapping[int, Plane], T_map_cam: FloatArray) -> dict[int, Plane]:
+    """The planes (map frame) in the camera frame of ``T_map_cam`` (4, 4)."""
+    R, t = T_map_cam[:3, :3], T_map_cam[:3, 3]
+    return {
+        k: Plane(R.T @ p.normal, float(p.offset_m - p.normal @ t)) for k, p in planes_map.items()
+    }
+
+
+def _fill_depth(
+    d: FloatArray,
+    want: NDArray[np.bool_],
+    *,
+    max_px: int,
+    mask: NDArray[np.int64] | None = None,
+) -> FloatArray:
     """Depth (h, w) with the holes where ``want`` holds filled from the nearest return within
-    ``max_px`` (how the capture's thermal was sampled there, anomap.change.capture)."""
+    ``max_px`` (how the capture's thermal was sampled there, anomap.change.capture); with
+    ``mask`` (h, w instance ids), from the nearest return of the same instance where it has
+    one that close.
+
+    Ours: the underside of a beam's flange seen at a grazing angle returns nothing; the
+    nearest return of any instance there is often a surface metres behind it, which put the
+    flange's pixels (and their 3D patches) far from the flange."""
     from scipy import ndimage
 
     valid = np.isfinite(d)
     holes = want & ~valid
     if max_px <= 0 or not holes.any() or not valid.any():
         return d
-    dist, (iy, ix) = ndimage.distance_transform_edt(~valid, return_indices=True)
     out = d.copy()
+    if mask is not None:
+        # compact labels: ids may be large (the geometric segmenter's per-capture strides)
+        uniq, inv = np.unique(np.where(holes & (mask > 0), mask, 0), return_inverse=True)
+        if uniq[0] != 0:
+            uniq, inv = np.r_[0, uniq], inv + 1
+        compact = inv.reshape(holes.shape).astype(np.intp)
+        for k, sl in enumerate(ndimage.find_objects(compact), start=1):
+            if sl is None:
+                continue
+            ys = slice(max(sl[0].start - max_px, 0), sl[0].stop + max_px)
+            xs = slice(max(sl[1].start - max_px, 0), sl[1].stop + max_px)
+            own = mask[ys, xs] == uniq[k]
+            own_valid = valid[ys, xs] & own
+            if not own_valid.any():
+                continue
+            dist, (iy, ix) = ndimage.distance_transform_edt(~own_valid, return_indices=True)
+            use = holes[ys, xs] & own & (dist <= max_px)
+            box = out[ys, xs]
+            box[use] = d[ys, xs][iy[use], ix[use]]
+        holes = holes & ~np.isfinite(out)
+        if not holes.any():
+            return out
+    dist, (iy, ix) = ndimage.distance_transform_edt(~valid, return_indices=True)
     use = holes & (dist <= max_px)
     out[use] = d[iy[use], ix[use]]
     return out
@@ -598,7 +754,9 @@ def view_changes(
             for oid, sel in groups.items():
                 lv = least_f[sel]
                 fin = np.isfinite(lv)
-                if fin.sum() < min_object_pixels // 4:
+                # one patch's worth is enough: a ceiling tile seen 80 degrees off its normal
+                # shows a wet patch as a few pixels of one row (the patch rules guard them)
+                if fin.sum() < patch_min_pixels:
                     continue
                 lv = lv[fin]
                 lo = float(lv.min())
