@@ -135,17 +135,17 @@ def object_planes(
     Ours, for :func:`view_grid`: the L515 returns almost nothing from a ceiling tile seen
     more than ~78 degrees off its normal (2-5 of ~450 view pixels in the plenum), but the
     thermal camera sees it."""
+    from anomap.mapping.quality import fit_plane
+
     out: dict[int, Plane] = {}
 
     def fit(p: FloatArray) -> Plane | None:
         if p.shape[0] < max(min_points, 3):
             return None
-        c = p.mean(axis=0)
-        _, sv, vt = np.linalg.svd(p - c, full_matrices=False)
-        if sv[2] / math.sqrt(p.shape[0]) > max_rms_m:
+        n, off = fit_plane(p)
+        if math.sqrt(float(np.mean((p @ n + off) ** 2))) > max_rms_m:
             return None
-        n = vt[2]
-        return Plane(n, float(n @ c))
+        return Plane(n, -off)
 
     for oid, p in points.items():
         plane = fit(p)
