@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -168,3 +169,40 @@ def test_geometric_segmenter_and_reprojection_find_the_foreign_object() -> None:
     bar = sample_features(prepare_inspection(_inspection(6, bar=True)[:1], cfg), base, cfg)
     assert same.eta == 0.0
     assert bar.features.eta > 0.0
+
+
+def test_an_onnx_segmenter_on_the_colour_images_measures_the_moved_box(tmp_path: Path) -> None:
+    pytest.importorskip("onnxruntime")
+    from tests.detect.test_onnx import _red_conv_model
+
+    h, w = render().shape
+    _red_conv_model(tmp_path / "red.onnx", w=w, h=h)
+    spec = tmp_path / "red.yaml"
+    spec.write_text(
+        f"model: red.onnx\noutput: semantic\nclass_names: [box]\ninput_size: [{w}, {h}]\n"
+        "resize: stretch\n"
+    )
+    cfg = CFG.model_copy(
+        update={"segmenter": SegmenterConfig(source="onnx", model=spec, min_pixels=10)}
+    )
+    assert not cfg.shared_ids  # the model's ids are per capture: identity by reprojection
+
+    def coloured(caps: list) -> list:
+        out = []
+        for c in caps:
+            rgb = np.full((h, w, 3), 40, dtype=np.uint8)
+            rgb[c.instance_mask == BOX_ID, 0] = 255  # a red box
+            out.append(
+                dataclasses.replace(
+                    c, rgb=rgb, rgb_camera=c.depth_camera, T_map_rgb=c.T_map_cam, instance_mask=None
+                )
+            )
+        return out
+
+    base = [prepare_inspection(coloured(_inspection(s)), cfg, name=f"b{s}") for s in (1, 2)]
+    assert {o.label for o in base[0].objects.values()} == {"box"}
+    same = sample_features(prepare_inspection(coloured(_inspection(7)), cfg), base, cfg)
+    moved = prepare_inspection(coloured(_inspection(8, box_offset_m=(0.0, 0.0, -0.015))), cfg)
+    sf = sample_features(moved, base, cfg)
+    assert same.features.delta_d_raw_m < 0.005
+    assert sf.features.delta_d_raw_m == pytest.approx(0.015, abs=0.004)

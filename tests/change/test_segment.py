@@ -2,11 +2,22 @@
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
+
 import numpy as np
 import pytest
+from pydantic import ValidationError
 from tests.change.synth import BOX_ID, WALL_ID, render
 
-from anomap.change.segment import clean_mask, geometric_segment, mask_from_result
+from anomap.change.capture import Capture
+from anomap.change.config import SegmenterConfig
+from anomap.change.segment import (
+    clean_mask,
+    geometric_segment,
+    mask_from_result,
+    segment_capture,
+)
 from anomap.errors import InputError
 
 
@@ -50,3 +61,53 @@ def test_clean_mask_and_adapters() -> None:
         mask_from_result(m, (5, 5))
     with pytest.raises(InputError, match="integer"):
         mask_from_result(np.zeros((10, 10), dtype=float), (10, 10))
+
+
+def _coloured(cap: Capture, red_ids: set[int]) -> Capture:
+    """The capture with a colour image from the same camera: red where ``red_ids`` are."""
+    truth = cap.instance_mask
+    assert truth is not None
+    rgb = np.full((*truth.shape, 3), 40, dtype=np.uint8)
+    rgb[np.isin(truth, list(red_ids)), 0] = 255
+    return dataclasses.replace(cap, rgb=rgb, rgb_camera=cap.depth_camera, T_map_rgb=cap.T_map_cam)
+
+
+def test_an_onnx_model_segments_the_colour_image_onto_the_depth_frame(tmp_path: Path) -> None:
+    pytest.importorskip("onnxruntime")
+    from tests.detect.test_onnx import _red_conv_model
+
+    h, w = render().shape
+    _red_conv_model(tmp_path / "red.onnx", w=w, h=h)
+    spec = tmp_path / "red.yaml"
+    spec.write_text(
+        f"model: red.onnx\noutput: semantic\nclass_names: [box]\ninput_size: [{w}, {h}]\n"
+        "resize: stretch\n"
+    )
+    cfg = SegmenterConfig(source="onnx", model=spec, min_pixels=10)
+    # a colour camera at the depth camera's place
+    cap = _coloured(render(), {BOX_ID})
+    out = segment_capture(cap, cfg)
+    assert out.instance_mask is not None and cap.instance_mask is not None
+    ids = set(np.unique(out.instance_mask).tolist()) - {0}
+    assert len(ids) == 1
+    (k,) = ids
+    assert out.instance_labels == {k: "box"}
+    assert np.array_equal(out.instance_mask == k, cap.instance_mask == BOX_ID)
+    # a colour camera 5 cm to the side sees the box elsewhere in its image: the depth frame's
+    # box pixels still get the box (through their 3D points), but for its rim
+    T = cap.T_map_cam.copy()
+    T[0, 3] += 0.05
+    shifted = dataclasses.replace(cap, T_map_rgb=T)
+    rgb = np.full_like(cap.rgb, 40)
+    side = render(T_map_cam=T)
+    assert side.instance_mask is not None
+    rgb[side.instance_mask == BOX_ID, 0] = 255
+    moved = segment_capture(dataclasses.replace(shifted, rgb=rgb), cfg).instance_mask
+    assert moved is not None
+    box = cap.instance_mask == BOX_ID
+    assert ((moved > 0) == box).mean() > 0.99
+    # no colour image, or no model: one clear error each
+    with pytest.raises(InputError, match="needs the colour images"):
+        segment_capture(render(), cfg)
+    with pytest.raises(ValidationError, match="needs 'model'"):
+        SegmenterConfig(source="onnx")

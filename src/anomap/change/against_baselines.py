@@ -196,13 +196,15 @@ def _prepare(folder: Path, cfg: ChangeConfig, name: str) -> Any:
     from anomap.change.extract import prepare_inspection
 
     masks = "truth" if cfg.segmenter.source == "imported" else "none"
-    captures = load_captures(folder, config=cfg.capture, masks=masks)  # type: ignore[arg-type]
+    captures = load_captures(folder, config=cfg.capture_settings, masks=masks)  # type: ignore[arg-type]
     return prepare_inspection(captures, cfg, name=name)
 
 
 def _detection_config(folders: list[Path], cc: ChangeInspectConfig) -> ChangeConfig:
     """The change settings with the segmenter the masks allow: imported truth masks only
     where every inspection has them (ids then agree across inspections)."""
+    if cc.detection.segmenter.source == "onnx":
+        return cc.detection  # the user's model segments every inspection alike
     truth = all((f / "truth").is_dir() for f in folders)
     use_truth = cc.masks == "truth" or (cc.masks == "auto" and truth)
     source = "imported" if use_truth else "geometric"

@@ -7,9 +7,10 @@ seed 000 Table 1), or ours (said so) where the seed is silent.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from anomap.mapping.align import AlignConfig
 
@@ -126,10 +127,16 @@ class CaptureConfig(_Model):
 class SegmenterConfig(_Model):
     """Where the object masks come from (seed 000 Sec. 2.3.1 uses SAM3 on the colour image)."""
 
-    source: Literal["imported", "geometric"] = "imported"
+    source: Literal["imported", "geometric", "onnx"] = "imported"
     """``imported``: instance masks given with the captures (the simulator's truth masks, or
     a detector's through anomap.detect); ``geometric``: the built-in depth segmenter (large
-    planes removed with RANSAC, the rest clustered with DBSCAN). SAM3 is not bundled."""
+    planes removed with RANSAC, the rest clustered with DBSCAN); ``onnx``: the user's model
+    (``model``) on each capture's colour image, its instances carried onto the depth frame
+    (the seed's SAM3 with text prompts exported to ONNX, a YOLOv8-seg, a semantic network;
+    nothing is bundled or downloaded)."""
+    model: Path | None = None
+    """For source ``onnx``: the model's yaml (anomap.detect.onnx.OnnxModelSpec,
+    docs/models-and-masks.md)."""
     min_pixels: Annotated[int, Field(ge=1)] = 50
     """Instances with fewer depth pixels in a capture are dropped from it (ours: a 25 mm bar
     left on a tile, the seed's "foreign objects", shows 50-400 pixels in a view at 2-3 m)."""
@@ -155,6 +162,13 @@ class SegmenterConfig(_Model):
     stride: Annotated[int, Field(ge=1)] = 2
     """Every stride-th depth pixel is segmented; the rest take their neighbour's label (ours,
     for speed)."""
+
+    @model_validator(mode="after")
+    def _model_for_onnx(self) -> SegmenterConfig:
+        if self.source == "onnx" and self.model is None:
+            msg = "segmenter source 'onnx' needs 'model': the path of the model's yaml"
+            raise ValueError(msg)
+        return self
 
 
 class AssociationConfig(_Model):
@@ -348,6 +362,13 @@ class ChangeConfig(_Model):
     association: AssociationConfig = AssociationConfig()
     features: FeatureConfig = FeatureConfig()
     classifier: ClassifierConfig = ClassifierConfig()
+
+    @property
+    def capture_settings(self) -> CaptureConfig:
+        """The capture settings loading needs: an ONNX segmenter reads the colour images."""
+        if self.segmenter.source == "onnx" and not self.capture.load_rgb:
+            return self.capture.model_copy(update={"load_rgb": True})
+        return self.capture
 
     @property
     def shared_ids(self) -> bool:

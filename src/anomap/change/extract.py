@@ -65,7 +65,7 @@ from anomap.errors import InputError
 
 FloatArray = NDArray[np.float64]
 
-#: Instance ids of the geometric segmenter are per capture: capture k's id i becomes
+#: Instance ids of the geometric and ONNX segmenters are per capture: capture k's id i becomes
 #: ``(k + 1) * GEOMETRIC_ID_STRIDE + i`` so that the inspection's objects stay distinct.
 GEOMETRIC_ID_STRIDE = 100_000
 
@@ -237,7 +237,8 @@ def prepare_inspection(
 
     cfg = config or ChangeConfig()
     fc = cfg.features
-    geometric = cfg.segmenter.source == "geometric"
+    # the geometric and ONNX segmenters number their instances per capture
+    per_capture = cfg.segmenter.source != "imported"
     seg: list[Capture] = []
     all_ids: list[NDArray[np.int64]] = []
     all_pts: list[FloatArray] = []
@@ -249,14 +250,14 @@ def prepare_inspection(
     labels: dict[int, str] = {}
     present: set[int] = set()
     for k, cap in enumerate(captures):
-        if not geometric and cap.instance_mask is not None:
+        if not per_capture and cap.instance_mask is not None:
             n_k = np.bincount(np.maximum(cap.instance_mask.reshape(-1), 0))
             n_k[0] = 0
             present.update(np.flatnonzero(n_k >= cfg.segmenter.presence_pixels).tolist())
         c = segment_capture(cap, cfg.segmenter)
         mask = c.instance_mask
         assert mask is not None
-        offset = (k + 1) * GEOMETRIC_ID_STRIDE if geometric else 0
+        offset = (k + 1) * GEOMETRIC_ID_STRIDE if per_capture else 0
         # thermal values on the stride grid of the object points: a Lepton pixel spans ~3.4
         # depth pixels, so nothing thermal is lost; pixel sizes scale with the stride
         st = fc.pixel_stride
@@ -308,7 +309,12 @@ def prepare_inspection(
         all_t.append(t[on])
         for i, lab in c.instance_labels.items():
             labels[i + offset] = lab
-        seg.append(c if not geometric else c.with_mask(np.where(mask > 0, mask + offset, 0)))
+        if per_capture:
+            c = c.with_mask(
+                np.where(mask > 0, mask + offset, 0),
+                {i + offset: lab for i, lab in c.instance_labels.items()},
+            )
+        seg.append(c)
     ids_t, pts_t, t_t = _thin(
         np.concatenate(all_ids), np.concatenate(all_pts), np.concatenate(all_t), fc.object_voxel_m
     )
@@ -380,7 +386,7 @@ def load_prepared(
     source = "truth" if (masks == "auto" and cfg.segmenter.source == "imported") else "none"
     if masks == "truth":
         source = "truth"
-    captures = load_captures(inspection, config=cfg.capture, masks=source)  # type: ignore[arg-type]
+    captures = load_captures(inspection, config=cfg.capture_settings, masks=source)  # type: ignore[arg-type]
     return prepare_inspection(captures, cfg, name=str(inspection))
 
 

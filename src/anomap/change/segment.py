@@ -9,6 +9,9 @@ Three sources, one output (an (H, W) int32 instance mask on the capture's depth 
   each plane's inliers (Open3D ``cluster_dbscan``), project the labels back to the pixels. It
   finds surfaces and compact members, not the seed's semantic classes ("beams", "pipes"); its
   ids are per capture, so the association step carries identities by reprojection.
+- :func:`onnx_segment`: the user's ONNX model (anomap.detect.onnx) on the capture's colour
+  image, each depth pixel taking the instance of the colour pixel its 3D point falls on (the
+  seed's SAM3 on the colour image, aligned to depth; Sec. 2.3.1). Ids are per capture too.
 - :func:`clean_mask`: drops tiny instances and ignored classes.
 """
 
@@ -144,6 +147,82 @@ def mask_from_result(result: Any, shape: tuple[int, int]) -> IntMask:
     return arr.astype(np.int32)
 
 
+def result_on_depth(result: Any, capture: Capture) -> tuple[IntMask, dict[int, str]]:
+    """A colour image's segmentation (anomap.core.segmentation.SegmentationResult at the
+    colour image's size) on the capture's depth frame: (H, W) int32 instance ids (0: none)
+    and each instance's class name. A depth pixel takes the instance of the colour pixel its
+    3D point projects to (nearest; pixels without a return use the nearest return's depth,
+    capture.sample_onto_depth); an instance is named by its class. A semantic model's result
+    (classes, no instances) gives one instance per connected region of a class."""
+    from anomap.change.capture import sample_onto_depth
+
+    if capture.rgb_camera is None or capture.T_map_rgb is None:
+        msg = "the capture has no colour camera: an ONNX segmenter needs the colour images"
+        raise InputError(msg)
+    inst = np.asarray(result.instance_id)
+    cls = np.asarray(result.class_id)
+    if not inst.any() and cls.any():
+        inst = _class_components(cls)
+    cam = capture.rgb_camera
+    if inst.shape != (cam.height, cam.width):
+        msg = (
+            f"the segmentation is {inst.shape}, the colour camera {cam.height} x {cam.width}: "
+            "run the model on the capture's colour image"
+        )
+        raise InputError(msg)
+    T_rgb_depth = np.linalg.inv(capture.T_map_rgb) @ capture.T_map_cam
+    on_depth = sample_onto_depth(
+        capture.depth_m, capture.rays_z1, inst.astype(np.float32), cam, T_rgb_depth, stride=1
+    )
+    mask = np.where(np.isfinite(on_depth), on_depth, 0).astype(np.int32)
+    names = tuple(result.class_names)
+    labels: dict[int, str] = {}
+    for k in np.unique(mask[mask > 0]).tolist():
+        c = cls[inst == k]
+        labels[int(k)] = names[int(np.bincount(c).argmax())] if c.size else ""
+    return mask, labels
+
+
+def _class_components(class_id: NDArray[np.integer[Any]]) -> IntMask:
+    """Instances (H, W) int32 of a semantic map: the 8-connected regions of each class."""
+    from scipy import ndimage
+
+    out = np.zeros(class_id.shape, dtype=np.int32)
+    n = 0
+    for c in np.unique(class_id[class_id > 0]).tolist():
+        lab, k = ndimage.label(class_id == c, structure=np.ones((3, 3), dtype=bool))
+        out[lab > 0] = lab[lab > 0] + n
+        n += int(k)
+    return out
+
+
+_ONNX: dict[str, Any] = {}
+
+
+def _onnx_segmenter(model_yaml: Any) -> Any:
+    """The ONNX segmenter of a model yaml, loaded once per process."""
+    from pathlib import Path
+
+    from anomap.detect.onnx import OnnxSegmenter
+
+    key = str(Path(model_yaml).resolve())
+    if key not in _ONNX:
+        _ONNX[key] = OnnxSegmenter.from_yaml(model_yaml)
+    return _ONNX[key]
+
+
+def onnx_segment(capture: Capture, model_yaml: Any) -> tuple[IntMask, dict[int, str]]:
+    """The instances (H, W) int32 on the depth frame and their class names that the model of
+    ``model_yaml`` finds in the capture's colour image. InputError without colour images."""
+    if capture.rgb is None:
+        msg = (
+            "segmenter source 'onnx' needs the colour images; the rig has no colour camera or "
+            "its images were not loaded (capture.load_rgb)"
+        )
+        raise InputError(msg)
+    return result_on_depth(_onnx_segmenter(model_yaml)(capture.rgb), capture)
+
+
 def segment_capture(capture: Capture, config: SegmenterConfig) -> Capture:
     """The capture with its instance mask from ``config.source`` (cleaned, see the module)."""
     if config.source == "imported":
@@ -156,6 +235,11 @@ def segment_capture(capture: Capture, config: SegmenterConfig) -> Capture:
         ignore = {i for i, lab in capture.instance_labels.items() if lab in config.ignore_labels}
         mask = clean_mask(capture.instance_mask, min_pixels=config.min_pixels, ignore_ids=ignore)
         return capture.with_mask(mask, capture.instance_labels)
+    if config.source == "onnx":
+        mask, labels = onnx_segment(capture, config.model)
+        ignore = {i for i, lab in labels.items() if lab in config.ignore_labels}
+        mask = clean_mask(mask, min_pixels=config.min_pixels, ignore_ids=ignore)
+        return capture.with_mask(mask, labels)
     mask = geometric_segment(
         capture.depth_m,
         capture.rays_z1,
