@@ -206,3 +206,12 @@ def test_an_onnx_segmenter_on_the_colour_images_measures_the_moved_box(tmp_path:
     sf = sample_features(moved, base, cfg)
     assert same.features.delta_d_raw_m < 0.005
     assert sf.features.delta_d_raw_m == pytest.approx(0.015, abs=0.004)
+
+
+def test_imported_masks_without_truth_say_which_setting_to_change(tmp_path: Path) -> None:
+    from anomap.change.extract import load_prepared
+    from anomap.errors import InputError
+
+    (tmp_path / "recording").mkdir()
+    with pytest.raises(InputError, match=r"set segmenter\.source to 'geometric'"):
+        load_prepared(tmp_path, ChangeConfig())

@@ -386,6 +386,13 @@ def load_prepared(
     source = "truth" if (masks == "auto" and cfg.segmenter.source == "imported") else "none"
     if masks == "truth":
         source = "truth"
+    folder = Path(inspection)
+    if source == "truth" and folder.is_dir() and not (folder / "truth").is_dir():
+        msg = (
+            f"{inspection} has no truth/ masks for segmenter source 'imported'; for a real "
+            "recording set segmenter.source to 'geometric' (or 'onnx' with a model) in --config"
+        )
+        raise InputError(msg)
     captures = load_captures(inspection, config=cfg.capture_settings, masks=source)  # type: ignore[arg-type]
     return prepare_inspection(captures, cfg, name=str(inspection))
 
