@@ -3,6 +3,8 @@ small pinhole depth camera with a co-located thermal image (all analytic, no sim
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from anomap.change.capture import Capture, pixel_rays_z1
@@ -118,3 +120,20 @@ def pose(dx: float = 0.0, dy: float = 0.0, yaw_deg: float = 0.0) -> np.ndarray:
     T[:3, :3] = [[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]]
     T[:3, 3] = [dx, dy, 0.0]
     return T
+
+
+def red_box_model(folder: Path) -> Path:
+    """The yaml of a tiny semantic ONNX model (written to ``folder``) that labels red pixels
+    'box', at the captures' size; skips the test without ONNX Runtime."""
+    import pytest
+
+    pytest.importorskip("onnxruntime")
+    from tests.detect.test_onnx import _red_conv_model
+
+    _red_conv_model(folder / "red.onnx", w=W, h=H)
+    spec = folder / "red.yaml"
+    spec.write_text(
+        f"model: red.onnx\noutput: semantic\nclass_names: [box]\ninput_size: [{W}, {H}]\n"
+        "resize: stretch\n"
+    )
+    return spec

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tests.change.synth import BAR_ID, BOX_ID, pose, render
+from tests.change.synth import BAR_ID, BOX_ID, pose, red_box_model, render
 
 from anomap.change.associate import (
     GlobalCloud,
@@ -172,16 +172,8 @@ def test_geometric_segmenter_and_reprojection_find_the_foreign_object() -> None:
 
 
 def test_an_onnx_segmenter_on_the_colour_images_measures_the_moved_box(tmp_path: Path) -> None:
-    pytest.importorskip("onnxruntime")
-    from tests.detect.test_onnx import _red_conv_model
-
+    spec = red_box_model(tmp_path)
     h, w = render().shape
-    _red_conv_model(tmp_path / "red.onnx", w=w, h=h)
-    spec = tmp_path / "red.yaml"
-    spec.write_text(
-        f"model: red.onnx\noutput: semantic\nclass_names: [box]\ninput_size: [{w}, {h}]\n"
-        "resize: stretch\n"
-    )
     cfg = CFG.model_copy(
         update={"segmenter": SegmenterConfig(source="onnx", model=spec, min_pixels=10)}
     )

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pydantic import ValidationError
-from tests.change.synth import BOX_ID, WALL_ID, render
+from tests.change.synth import BOX_ID, WALL_ID, red_box_model, render
 
 from anomap.change.capture import Capture
 from anomap.change.config import SegmenterConfig
@@ -73,16 +73,7 @@ def _coloured(cap: Capture, red_ids: set[int]) -> Capture:
 
 
 def test_an_onnx_model_segments_the_colour_image_onto_the_depth_frame(tmp_path: Path) -> None:
-    pytest.importorskip("onnxruntime")
-    from tests.detect.test_onnx import _red_conv_model
-
-    h, w = render().shape
-    _red_conv_model(tmp_path / "red.onnx", w=w, h=h)
-    spec = tmp_path / "red.yaml"
-    spec.write_text(
-        f"model: red.onnx\noutput: semantic\nclass_names: [box]\ninput_size: [{w}, {h}]\n"
-        "resize: stretch\n"
-    )
+    spec = red_box_model(tmp_path)
     cfg = SegmenterConfig(source="onnx", model=spec, min_pixels=10)
     # a colour camera at the depth camera's place
     cap = _coloured(render(), {BOX_ID})
