@@ -16,12 +16,12 @@ from anomap.change.features import (
     history_score,
     mask_missing_ratio,
     nn_distances,
-    pca_normals,
     percentile_distance,
     plane_distances,
     ring_contrast,
     spot_contrast,
 )
+from anomap.mapping.align import estimate_normals
 
 
 def _box_surface(n_per_face: int = 40, size: float = 0.4, seed: int = 0) -> np.ndarray:
@@ -61,7 +61,7 @@ def test_plane_distance_sees_a_normal_shift_through_the_sampling() -> None:
     base = _plane_samples(0.008, offset_m=(0.0, 0.0), z_m=0.0)
     same = _plane_samples(0.008, offset_m=(0.004, 0.004), z_m=0.0)
     moved = _plane_samples(0.008, offset_m=(0.004, 0.004), z_m=-0.005)
-    normals = pca_normals(base)
+    normals = estimate_normals(base, radius_m=0.05, max_nn=8)
     assert np.allclose(np.abs(normals[:, 2]), 1.0)
     inner = (np.abs(moved[:, :2] - 0.3) < 0.25).all(axis=1)  # away from the tile's edge
     for q, want in ((same, 0.0), (moved, 0.005)):

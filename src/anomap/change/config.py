@@ -236,6 +236,10 @@ class FeatureConfig(_Model):
     object_voxel_m: Annotated[float, Field(gt=0)] = 0.008
     """Grid the object clouds are thinned to (ours: about the L515 depth pixel at 3 m, so
     near objects do not dominate the cost)."""
+    normal_radius_m: Annotated[float, Field(gt=0)] = 0.05
+    """Neighbourhood of the baseline normals of the point-to-plane distance (at most 8 points
+    within it; ours: the 8 nearest on an 8 mm grid lie within ~2 cm, and a member's edge is
+    not smoothed over more than this)."""
     max_query_points: Annotated[int, Field(ge=10)] = 1000
     """Points per object and direction whose nearest neighbour is looked up (a fixed random
     subset: the 90th percentile of 1000 samples has a standard error of ~1 % of the spread;

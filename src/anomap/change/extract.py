@@ -43,7 +43,6 @@ from anomap.change.features import (
     local_departure,
     mask_missing_ratio,
     nn_distances,
-    pca_normals,
     plane_distances,
     point_spacing_m,
     ring_contrast,
@@ -127,11 +126,14 @@ class ObjectData:
             self._spacing_m = point_spacing_m(self.points, tree=self.tree())
         return self._spacing_m
 
-    def normals(self) -> FloatArray:
-        """(N, 3) unit normals of the points (PCA of the 8 nearest; kept). Needed only for
-        baseline objects: the plane distance is measured from the test onto a baseline."""
+    def normals(self, radius_m: float) -> FloatArray:
+        """(N, 3) unit normals of the points (mapping.align.estimate_normals: PCA of at most 8
+        neighbours within ``radius_m``; kept). Needed only for baseline objects: the plane
+        distance is measured from the test onto a baseline."""
         if self._normals is None:
-            self._normals = pca_normals(self.points, tree=self.tree(), k=8)
+            from anomap.mapping.align import estimate_normals
+
+            self._normals = estimate_normals(self.points, radius_m=radius_m, max_nn=8)
         return self._normals
 
     def tree(self) -> Any:
@@ -452,7 +454,11 @@ def _compare_object(
     )
     dp = directed_percentile(
         plane_distances(
-            qa_moved, base.points, base.normals(), nn_ab, max_distance_m=fc.max_distance_m
+            qa_moved,
+            base.points,
+            base.normals(fc.normal_radius_m),
+            nn_ab,
+            max_distance_m=fc.max_distance_m,
         ),
         percentile=fc.percentile,
     )
@@ -536,7 +542,11 @@ def _history_excess(
                             q, dst.tree(), max_distance_m=fc.max_distance_m, return_index=True
                         )
                         dpl = plane_distances(
-                            q, dst.points, dst.normals(), nn, max_distance_m=fc.max_distance_m
+                            q,
+                            dst.points,
+                            dst.normals(fc.normal_radius_m),
+                            nn,
+                            max_distance_m=fc.max_distance_m,
                         )
                         both.append(directed_percentile(dpl, percentile=fc.percentile))
                     cache[key] = float(np.mean(both))
@@ -774,7 +784,7 @@ def sample_features(
 
 # --- a dataset -----------------------------------------------------------------------------------
 
-FEATURE_FILE_FORMAT = 14
+FEATURE_FILE_FORMAT = 15
 
 #: ``(stage, done, total)`` after each sample.
 DatasetProgress = Callable[[str, int, int], None]

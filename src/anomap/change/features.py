@@ -79,25 +79,6 @@ def nn_distances(
     return (out, np.asarray(idx, dtype=np.intp)) if return_index else out
 
 
-def pca_normals(points: FloatArray, *, tree: Any | None = None, k: int = 8) -> FloatArray:
-    """(N, 3) unit normals of points (N, 3): the least-variance axis of each point's ``k``
-    nearest neighbours (itself included). Open3D's estimate_normals does the same; this one
-    reuses the caller's k-d tree."""
-    from scipy.spatial import cKDTree
-
-    n = points.shape[0]
-    if n < 3:
-        return np.tile(np.array([0.0, 0.0, 1.0]), (n, 1))
-    t = tree if tree is not None else cKDTree(points)
-    _, idx = t.query(points, k=min(k, n))
-    nb = points[idx]
-    c = nb - nb.mean(axis=1, keepdims=True)
-    cov = np.einsum("nki,nkj->nij", c, c)
-    _, vec = np.linalg.eigh(cov)
-    out: FloatArray = np.ascontiguousarray(vec[:, :, 0])
-    return out
-
-
 def plane_distances(
     query: FloatArray,
     points: FloatArray,

@@ -598,7 +598,7 @@ def view_changes(
     edge_px: int = 1,
     same_surface_m: float = 0.02,
     passive_range_c: float = 4.0,
-    patch_min_pixels: int = 4,
+    patch_min_pixels: int = 3,
     pixel_clip_c: float = 3.0,
     same_ids: bool = False,
     shift_px: int = 2,
