@@ -246,16 +246,16 @@ def _fill_depth(
     out = d.copy()
     if mask is not None:
         # compact labels: ids may be large (the geometric segmenter's per-capture strides)
-        uniq, inv = np.unique(np.where(holes & (mask > 0), mask, 0), return_inverse=True)
-        if uniq[0] != 0:
-            uniq, inv = np.r_[0, uniq], inv + 1
-        compact = inv.reshape(holes.shape).astype(np.intp)
-        for k, sl in enumerate(ndimage.find_objects(compact), start=1):
+        at = np.flatnonzero((holes & (mask > 0)).reshape(-1))
+        uniq, inv = np.unique(mask.reshape(-1)[at], return_inverse=True)
+        compact = np.zeros(holes.size, dtype=np.intp)
+        compact[at] = inv.reshape(-1) + 1
+        for k, sl in enumerate(ndimage.find_objects(compact.reshape(holes.shape)), start=1):
             if sl is None:
                 continue
             ys = slice(max(sl[0].start - max_px, 0), sl[0].stop + max_px)
             xs = slice(max(sl[1].start - max_px, 0), sl[1].stop + max_px)
-            own = mask[ys, xs] == uniq[k]
+            own = mask[ys, xs] == uniq[k - 1]
             own_valid = valid[ys, xs] & own
             if not own_valid.any():
                 continue

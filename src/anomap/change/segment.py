@@ -38,7 +38,13 @@ def clean_mask(
     """(H, W) instance ids with instances under ``min_pixels`` pixels and ``ignore_ids`` set
     to 0."""
     m = np.asarray(mask).astype(np.int32, copy=True)
-    ids, counts = np.unique(m, return_counts=True)
+    if m.size and int(m.min()) >= 0 and int(m.max()) < 1 << 20:
+        # small non-negative ids: counting beats sorting the (H, W) image
+        counts = np.bincount(m.reshape(-1))
+        ids = np.flatnonzero(counts)
+        counts = counts[ids]
+    else:
+        ids, counts = np.unique(m, return_counts=True)
     drop = ids[(counts < min_pixels) & (ids != 0)].tolist()
     drop += [i for i in (ignore_ids or set()) if i != 0]
     if drop:
