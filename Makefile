@@ -1,21 +1,31 @@
 # The two commands that do everything on a fresh machine: `make demo` and `make test`.
+#
+# `make setup` installs the exact versions in requirements.lock (every runtime and dev dependency,
+# with hashes), so a new machine today and in a year gets what the project was checked with.
+# `make lock` refreshes the lock from pyproject.toml's ranges; `make test-latest` resolves the
+# newest versions those ranges admit into a second environment and runs the same checks there,
+# so drift is found on purpose and not by a new user.
 VENV    ?= .venv
-PYTHON  ?= $(shell for p in python3.13 python3.12 python3.11 python3; do \
-             command -v $$p >/dev/null 2>&1 && $$p -c 'import sys; sys.exit(sys.version_info < (3, 11))' && { echo $$p; break; }; done)
+# the lock is resolved for this interpreter (see LOCK_PY below); another >= 3.11 is a fallback
+PYTHON  ?= $(shell for p in python3.11 python3 python3.12 python3.13; do \
+             command -v $$p >/dev/null 2>&1 && $$p -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null && { echo $$p; break; }; done)
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.anomap-installed
 DEMO    ?= build/demo
+LOCK    := requirements.lock
+# the platform the lock is resolved for: CPython 3.11 on x86_64 Linux with glibc >= 2.36 (Debian 12)
+LOCK_PY       := 3.11
+LOCK_PLATFORM := x86_64-manylinux_2_36
+TOOLS   := build/lock-tools
+PYTEST_WORKERS ?= auto
 
-.PHONY: setup demo test lint typecheck unit bench clean
+.PHONY: setup demo test lint typecheck unit bench clean lock test-latest versions
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml scripts/install-system-deps.sh
-	@test -n "$(PYTHON)" || { echo "anomap needs Python >= 3.11 (python3.11 or newer on PATH)" >&2; exit 1; }
+$(STAMP): pyproject.toml $(filter-out none,$(LOCK)) scripts/install-system-deps.sh scripts/setup-venv.sh
 	bash scripts/install-system-deps.sh
-	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e ".[dev]"
+	PYTHON="$(PYTHON)" LOCK_PY="$(LOCK_PY)" bash scripts/setup-venv.sh "$(VENV)" "$(LOCK)"
 	@touch $(STAMP)
 
 demo: setup
@@ -29,11 +39,29 @@ typecheck: setup
 	$(BIN)/mypy
 
 unit: setup
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadfile --durations=20
 
 test: lint typecheck unit
 
-# each prints one JSON object with ours beside the reference or naive method (numbers: closing notes)
+# the versions installed in $(VENV), one per line (CI prints them)
+versions: setup
+	$(BIN)/python -m pip list --format=freeze --disable-pip-version-check
+
+# refresh requirements.lock from pyproject.toml (needs the network; commit the result)
+lock:
+	@test -n "$(PYTHON)" || { echo "anomap needs Python >= 3.11 on PATH" >&2; exit 1; }
+	test -x $(TOOLS)/bin/uv || { $(PYTHON) -m venv $(TOOLS) && $(TOOLS)/bin/python -m pip install -q uv; }
+	$(TOOLS)/bin/uv pip compile pyproject.toml requirements-build.in --extra dev --generate-hashes \
+	  --python-version $(LOCK_PY) --python-platform $(LOCK_PLATFORM) \
+	  --index-url https://pypi.org/simple --no-header --quiet -o $(LOCK).partial
+	{ echo "# Every runtime and dev dependency of anomap, with hashes. Made by 'make lock'; do not edit."; \
+	  echo "# Resolved for CPython $(LOCK_PY) on $(LOCK_PLATFORM) from pyproject.toml and requirements-build.in."; \
+	  cat $(LOCK).partial; } > $(LOCK).tmp && rm $(LOCK).partial && mv $(LOCK).tmp $(LOCK)
+
+# the same checks against the newest versions pyproject.toml admits (a second CI job: .ci/run-latest)
+test-latest:
+	$(MAKE) test VENV=.venv-latest LOCK=none
+
 bench: setup
 	$(BIN)/python bench/bench_info.py --size-gb 1
 	$(BIN)/python bench/bench_pointcloud_io.py

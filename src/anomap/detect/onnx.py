@@ -201,11 +201,12 @@ def preprocess(image: NDArray[Any], spec: OnnxModelSpec) -> tuple[FloatArray, _F
     if x.ndim == 2:
         x = x[:, :, None]
     W, H = spec.input_size
-    canvas = np.full((H, W, spec.channels), spec.pad_value, dtype=np.float32)
-    canvas[fit.top : fit.top + fit.inner_h, fit.left : fit.left + fit.inner_w] = x
+    padded: FloatArray = np.full((H, W, spec.channels), spec.pad_value, dtype=np.float32)
+    padded[fit.top : fit.top + fit.inner_h, fit.left : fit.left + fit.inner_w] = x
     mean = np.asarray(spec.mean, dtype=np.float32)
     std = np.asarray(spec.std, dtype=np.float32)
-    canvas = (canvas * np.float32(spec.scale) - mean) / std
+    # float32 throughout: numpy >= 2.4 types the float32 scalar product as float64
+    canvas = np.asarray((padded * np.float32(spec.scale) - mean) / std, dtype=np.float32)
     tensor = canvas.transpose(2, 0, 1)[None] if spec.layout == "NCHW" else canvas[None]
     return np.ascontiguousarray(tensor, dtype=np.float32), fit
 
