@@ -39,7 +39,7 @@ typecheck: setup
 	$(BIN)/mypy
 
 unit: setup
-	$(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadfile --durations=20
+	PYTHONDONTWRITEBYTECODE= $(BIN)/pytest -q -n $(PYTEST_WORKERS) --dist loadfile --durations=20
 
 test: lint typecheck unit
 

@@ -1,4 +1,4 @@
-"""Change detection (seed 000, STF-Inspector): runtime per sample and the seed's tables, as JSON.
+"""Change detection (STF-Inspector): runtime per sample and the paper's tables, as JSON.
 
 Run: ``.venv/bin/python bench/bench_change.py [DATASET_DIR] [--samples N] [--eval] [--out DIR]``.
 

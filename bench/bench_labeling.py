@@ -1,14 +1,14 @@
 """Benchmark: labelling a map from one image, fast z-buffer vs the exact reference.
 
-Seed 003 (Table 8) labels a 539 k point cropped map from one 2048 x 1536 image of its SLAM camera
-(a double sphere fisheye) in 4.7 s with all its speed-ups, 1819 s without. The issue's goal for
-anomap: <= 0.5 s on one core for the same sizes, aim 0.1 s.
+Charron et al. (Table 8) label a 539 k point cropped map from one 2048 x 1536 image of their SLAM
+camera (a double sphere fisheye) in 4.7 s with all their speed-ups, 1819 s without. The issue's goal
+for anomap: <= 0.5 s on one core for the same sizes, aim 0.1 s.
 
-- big: 539 k points of seed 003's garage (the simulator's soffit scene, ray-cast from the camera
-  and three other places, so that a share of the points is hidden) cropped to the frustum of the
-  parking-garage dataset's own double sphere camera (F1.json: 2048 x 1536), labelled with
-  ``mode="zbuffer"``, single-threaded (OMP / OpenBLAS / OpenCV threads = 1), best of --repeat;
-  the camera's pixel rays are computed once per model (reported apart, cached after).
+- big: 539 k points of Charron et al.'s garage (the simulator's soffit scene, ray-cast from the
+  camera and three other places, so that a share of the points is hidden) cropped to the frustum of
+  the parking-garage dataset's own double sphere camera (F1.json: 2048 x 1536), labelled with
+  ``mode="zbuffer"``, single-threaded (OMP / OpenBLAS / OpenCV threads = 1), best of --repeat; the
+  camera's pixel rays are computed once per model (reported apart, cached after).
 - small: 20 k points of the same map x the camera at 1/8 (256 x 192): the exact reference
   (``mode="exact"``: every pixel ray's first hit by KD-tree search) and the fast one, their
   agreement; the exact time extrapolated to the big case as pixels x points grow (how a per-ray
@@ -98,7 +98,7 @@ def _garage_map(camera: Any, T_cam_map: np.ndarray, n_points: int) -> np.ndarray
             have += int(inside.sum())
     pts = np.concatenate(chunks)
     pts = pts[rng.permutation(pts.shape[0])[:n_points]]
-    # stored in voxel order, as a voxel-filtered map is (PCL's VoxelGrid, seed 003's maps):
+    # stored in voxel order, as a voxel-filtered map is (PCL's VoxelGrid, Charron et al.'s maps):
     # neighbours in the map are neighbours in the image, which the memory caches feel
     v = np.floor(pts / 0.1).astype(np.int64)
     v -= v.min(axis=0)

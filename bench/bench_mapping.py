@@ -2,7 +2,7 @@
 
 The issue's goals: faster than the recording (real-time factor >= 1) for a VLP-16 at 10 Hz on a
 2-core machine, end to end including refinement, and ATE RMSE <= 5 cm on a 25 m loop in a room.
-This simulates the machine room (seed 001's lab) walked by the ground robot at walking pace,
+This simulates the machine room (TA-Mapping's lab) walked by the ground robot at walking pace,
 ``--loop-m`` metres around its route (the second lap revisits the first), with the full VLP-16
 (``--scale 1``) and the IMU, then times
 

@@ -1,7 +1,7 @@
 """Benchmark: 3-D quantification of labelled defects of known size (docs/quantify.md).
 
-Seed 003 (Sec. 5.5.3, Table 9) measures distinct features in its maps with 2.7 % mean error
-(0.9-5.4 %); seed 002 (Sec. 4.2, Table 1) measures defect areas on a scaled IR-SfM model with
+Charron et al. (Sec. 5.5.3, Table 9) measure distinct features in their maps with 2.7 % mean error
+(0.9-5.4 %); IR-SfM (Sec. 4.2, Table 1) measures defect areas on a scaled model with
 8.3 % mean error. The issue's goal: median area error <= 2 %, crack length error <= 3 %.
 
 Simulated defects (anomap.quantify.synthetic): a plane patch sampled like a voxel-filtered LiDAR
@@ -10,9 +10,9 @@ map (square lattice at a random angle, 5-10 mm spacing, in-plane jitter up to 0.
 with aspect 0.3-1, curved (smooth) and jagged (soffit-scene-like) cracks of 0.05-1 m and 2 mm
 width, elliptical spalls 0.1-1 m, 15-60 mm deep. Each is measured by quantify_defects; beside
 ours, the naive measures run in the same process: convex hull area without rim correction
-(seed 003 Sec. 3.3.2) and a crack's largest point-to-point distance (seed 003 Sec. 5.4).
+(Charron et al. Sec. 3.3.2) and a crack's largest point-to-point distance (Charron et al. Sec. 5.4).
 
-Soffit (seed 003's garage and bridge as the simulator builds them, src/anomap/sim/scenes/
+Soffit (Charron et al.'s garage and bridge as the simulator builds them, src/anomap/sim/scenes/
 soffit.py): every soffit defect's neighbourhood is sampled directly (no simulated sensor): a
 lattice in plan, heights by ray casting the deck mesh from below (Open3D), range noise; points
 inside a spall's or delamination's outline, or within half the width plus half a spacing of a

@@ -1,6 +1,6 @@
-"""Benchmark: thermal defect segmentation (seed 002 Sec. 3.2) vs a single global Otsu threshold.
+"""Benchmark: thermal defect segmentation (IR-SfM Sec. 3.2) vs a single global Otsu threshold.
 
-Seed 002 (IR-SfM) segments subsurface defects with Otsu background removal, a 2.5 °C sliding
+IR-SfM segments subsurface defects with Otsu background removal, a 2.5 °C sliding
 temperature window over [mu - 1 sigma, mu + 2 sigma] of the foreground, Canny edges and closed
 contours; it reports the detected shapes qualitatively (Fig. 14: "all defects are within closed
 lines" indoors; adjacent defects merge outdoors) and the defect areas on the 3D model (Tables

@@ -1,4 +1,4 @@
-"""``anomap inspect`` end to end on the simulated machine room (seed 001's test field).
+"""``anomap inspect`` end to end on the simulated machine room (TA-Mapping's test field).
 
 The room holds a hot, leaking test board (thermal + acoustic alarm), a hot silent radiator
 (thermal), a loud cool manipulator (acoustic), a 40 °C display (at most a warning) and the floor

@@ -1,4 +1,4 @@
-"""``anomap inspect --baseline``: change against earlier inspections, end to end (seed 000).
+"""``anomap inspect --baseline``: change against earlier inspections, end to end (STF-Inspector).
 
 A simulated plenum (stop and capture: RGB-D + thermal at eight angles) inspected four times:
 the fault-free baseline, a pipe displaced by ~5 cm, a saturated leak on a ceiling tile, and a

@@ -1,19 +1,19 @@
 """The demo: simulate the default scene, then run the main job on its recording.
 
 ``out/sim/`` is an ``anomap sim`` output (recording, rig.yaml, truth/, config.resolved.yaml) of
-the machine room (seed 001's quadruped with LiDAR, thermal and acoustic cameras);
+the machine room (TA-Mapping's quadruped with LiDAR, thermal and acoustic cameras);
 ``out/info.json`` is ``anomap info`` with the rig; ``out/inspect/`` is ``anomap inspect`` on the
 recording: map, findings and ``report.html``, the demo's report.
 """
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from anomap.errors import InputError
+from anomap.io.jsonfile import write_json
 from anomap.io.recording.base import ProgressCallback
 
 if TYPE_CHECKING:
@@ -50,7 +50,6 @@ def run_demo(
     write)."""
     from anomap.config.loading import load_model
     from anomap.info import RecordingReport, describe_path
-    from anomap.io.atomic import atomic_write_text
     from anomap.sim.scenes import DEFAULT_SCENE
     from anomap.sim.simulate import SimConfig, simulate
 
@@ -74,7 +73,7 @@ def run_demo(
     report = describe_path(inspection.recording, rig_path=inspection.rig)
     assert isinstance(report, RecordingReport)
     data = report.to_json()
-    info_path = atomic_write_text(out / "info.json", json.dumps(data, indent=2) + "\n")
+    info_path = write_json(out / "info.json", data)
     # 3. the main job: map, labeling, alarms and fusion, findings, report.html
     from anomap.pipeline import run_inspection
 

@@ -52,6 +52,9 @@ class MappingError(AnomapError):
 class AnomapWarning(UserWarning):
     """Base of warnings: the run goes on, but the user should know."""
 
+    #: what a :func:`warn_once` warning is about; travels with it out of a worker process
+    once_key: str = ""
+
 
 class DamagedRecordingWarning(AnomapWarning):
     """A recording ended early (truncated or corrupt); what was readable has been read."""
@@ -59,3 +62,25 @@ class DamagedRecordingWarning(AnomapWarning):
 
 class DataQualityWarning(AnomapWarning):
     """Input data had values that were dropped or repaired (NaN/inf points or pixels, ...)."""
+
+
+_SAID: set[tuple[type[AnomapWarning], str]] = set()
+
+
+def warn_once(
+    message: str, category: type[AnomapWarning], *, key: str, stacklevel: int = 2
+) -> None:
+    """``warnings.warn(message, category)`` unless a ``category`` warning about ``key`` was
+    already said in this process. One damaged file read by several stages is one warning, not
+    one per read (Python's own "default" filter dedups by the line that warned, and each
+    stage's read warns from another line). A worker's warnings that anomap.core.background
+    re-emits in the parent come back through here, so they count too.
+    """
+    import warnings
+
+    if (category, key) in _SAID:
+        return
+    _SAID.add((category, key))
+    warning = category(message)
+    warning.once_key = key
+    warnings.warn(warning, stacklevel=stacklevel + 1)

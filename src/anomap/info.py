@@ -3,6 +3,7 @@ cloud's fields. Orchestration only: readers and the rig resolver do the work."""
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -10,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from anomap.core.pointcloud import PointCloud
+from anomap.errors import DamagedRecordingWarning
 from anomap.io.recording.base import ProgressCallback
 from anomap.io.recording.summary import RecordingSummary
 from anomap.io.rig_resolution import RigResolution, SensorResolution
@@ -76,10 +78,11 @@ class RecordingReport:
         d = self.summary.damage
         if d is None:
             return ""
+        # the reason already names the file and says it is damaged
         return (
-            f"{self.summary.path} is damaged ({d.reason}); read {d.messages_read} messages up to "
-            f"log time {d.last_good_stamp_ns / 1e9:.3f} s, the rest is lost; re-record or "
-            "repair the file (rosbag reindex / ros2 bag reindex) if more is needed"
+            f"{d.reason}; read {d.messages_read} messages up to log time "
+            f"{d.last_good_stamp_ns / 1e9:.3f} s, the rest is lost; re-record or repair the file "
+            "(rosbag reindex / ros2 bag reindex) if more is needed"
         )
 
     def errors(self) -> list[str]:
@@ -209,11 +212,15 @@ def describe_path(
 
     path = Path(path)
     suffixes = {s for fmt in POINT_CLOUD_FORMATS.values() for s in fmt.suffixes}
-    if path.is_file() and path.suffix.lower() in suffixes:
+    # any non-folder (a FIFO, a device) goes to the cloud reader, which says why it refuses it
+    if path.exists() and not path.is_dir() and path.suffix.lower() in suffixes:
         return PointCloudReport(path, read_point_cloud(path))
     # validate the rig before a long scan, so a typo fails in a second
     rig = load_rig(rig_path) if rig_path is not None else None
-    with open_recording(path) as recording:
+    with open_recording(path) as recording, warnings.catch_warnings():
+        # the report carries the damage (damage_line, "damage" in JSON): the reader's own
+        # warning would say it a second time
+        warnings.simplefilter("ignore", DamagedRecordingWarning)
         # 1. every topic's count, rate and sensor-time range (one stamp pass)
         summary = summarize_recording(recording, progress=progress)
         # 2. the rig's sensors, camera models and extrinsics (reads only what it needs)

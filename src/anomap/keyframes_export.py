@@ -4,7 +4,7 @@ named by their stamp, so that a person or a tool (SAM, CVAT, a model) can label 
 
     export = export_keyframes("rec", "rig.yaml", "out/trajectory.tum", "keyframes/")
 
-The selection is seed 003 Sec. 3.2.1 (``anomap.labeling.keyframes``): a frame once the camera
+The selection is Charron et al. Sec. 3.2.1 (``anomap.labeling.keyframes``): a frame once the camera
 has moved ``min_translation_m`` or turned ``min_rotation_deg`` since the last one, never while it
 turns faster than ``max_rotation_rate_deg_s`` (the authors' example thresholds by default). The
 poses are the trajectory of an earlier ``anomap map``/``inspect`` (the rig's base in the map)
@@ -67,6 +67,7 @@ def export_keyframes(
     camera, else its first thermal one."""
     from anomap.config.loading import load_rig
     from anomap.core.trajectory import interpolate_poses
+    from anomap.errors import InputError
     from anomap.io.recording import open_recording
     from anomap.io.rig_resolution import resolve_rig
     from anomap.io.trajectory import read_tum
@@ -75,6 +76,12 @@ def export_keyframes(
     cfg = config or AUTHORS_EXAMPLE
     rig = load_rig(rig_path)
     trajectory = read_tum(trajectory_path)
+    if len(trajectory) == 0:
+        msg = (
+            f"trajectory file {trajectory_path} holds no poses; give the trajectory.tum that "
+            "anomap map or anomap inspect wrote for this recording"
+        )
+        raise InputError(msg)
     out = Path(out_dir)
     with open_recording(recording_path) as recording:
         resolution = resolve_rig(recording, rig)
@@ -87,9 +94,17 @@ def export_keyframes(
         stamps = np.asarray(
             [r.stamp_ns for r in _images(recording, sensor.topic, progress)], dtype=np.int64
         )
-        # 2. their camera poses on the trajectory, and the keyframe rule (seed 003 Sec. 3.2.1)
+        # 2. their camera poses on the trajectory, and the keyframe rule (Charron et al. Sec. 3.2.1)
         t = np.unique(stamps + offset_ns)
         T_map_base, ok = interpolate_poses(trajectory, t)
+        if not ok.any():
+            # otherwise the export "succeeds" with no keyframes and an empty folder
+            msg = (
+                f"trajectory {trajectory_path} ({_span(trajectory.stamps_ns)}) does not overlap "
+                f"the {t.size} images of {sensor.name} ({_span(t)}); give the trajectory.tum "
+                "that anomap map or anomap inspect wrote for this recording"
+            )
+            raise InputError(msg)
         assert sensor.T_base_sensor is not None  # need_extrinsics
         T_map_cam = T_map_base[ok] @ sensor.T_base_sensor
         chosen = t[ok][select_keyframes_config(t[ok], T_map_cam, cfg)]
@@ -114,6 +129,10 @@ def export_keyframes(
         images=int(stamps.size),
         posed=int(ok.sum()),
     )
+
+
+def _span(stamps_ns: np.ndarray) -> str:
+    return f"{stamps_ns.min() / _NS:.3f} s to {stamps_ns.max() / _NS:.3f} s"
 
 
 def _images(recording: Any, topic: str, progress: KeyframeProgress | None) -> Any:
@@ -168,7 +187,7 @@ def _write_summary(
             "keyframes": chosen,
             "config": cfg.model_dump(mode="json"),
         },
-        header="# anomap keyframes: the images selected for labelling (seed 003 Sec. 3.2.1)",
+        header="# anomap keyframes: the images selected for labelling (Charron et al. Sec. 3.2.1)",
     )
 
 

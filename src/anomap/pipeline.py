@@ -1,6 +1,6 @@
 """``anomap inspect``: the main job, a recording to a map with every fault on it.
 
-The pipeline of the thermal/acoustic mapping seed (001, Sec. 4, Fig. 4): images projected onto
+The pipeline of TA-Mapping (Sec. 4, Fig. 4): images projected onto
 the point cloud (4.1) at poses from the LiDAR (4.2), alarms per modality and the multi-sensor
 colour code (4.3), one map of the area with both (4.4); then findings and the report::
 
@@ -24,12 +24,15 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from anomap.change.against_baselines import ChangeInspectConfig
 from anomap.change.history import CHANGE_CLASSES
+from anomap.config.base import StageModel
 from anomap.config.rig import Rig
+from anomap.core.timing import StepClock
 from anomap.fusion.config import FusionConfig
+from anomap.io.frame_check import DroppedFrames
 from anomap.labeling.config import KeyframeConfig, LabelingConfig, ProjectionConfig
 from anomap.mapping.config import MapJobConfig
 from anomap.quantify.config import QuantifyConfig
@@ -58,10 +61,6 @@ OPTIONAL_OUTPUT_FILES = ("changes.json", "change_map.ply")
 _NS = 1_000_000_000
 
 
-class _Stage(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
-
-
 #: The labeling settings of the main job (see ``InspectConfig.labeling``).
 INSPECT_LABELING = LabelingConfig(
     projection=ProjectionConfig(hit_radius_m=0.03, max_range_m=8.0),
@@ -73,7 +72,7 @@ INSPECT_ACOUSTIC_LABELING = LabelingConfig(
 )
 
 
-class ReportConfig(_Stage):
+class ReportConfig(StageModel):
     """report.html: the overview renders and the findings' thumbnails."""
 
     render_width_px: int = Field(960, ge=64)
@@ -89,8 +88,8 @@ DEFECT_LABELING = LabelingConfig(
 )
 
 
-class DefectsConfig(_Stage):
-    """Defects in one camera's images, onto the map and measured (seed 003 Sec. 3.3): each
+class DefectsConfig(StageModel):
+    """Defects in one camera's images, onto the map and measured (Charron et al. Sec. 3.3): each
     image's defect mask is labelled onto the map (log-odds over the views), each class's points
     are clustered and measured (anomap.quantify), and each defect becomes a finding."""
 
@@ -115,7 +114,7 @@ class DefectsConfig(_Stage):
     quantify: QuantifyConfig = Field(default_factory=QuantifyConfig)
 
 
-class InspectConfig(_Stage):
+class InspectConfig(StageModel):
     """Everything ``anomap inspect`` runs with; written resolved to ``config.resolved.yaml``."""
 
     mapping: MapJobConfig = Field(default_factory=MapJobConfig)
@@ -172,6 +171,7 @@ class Labels:
     views: list[Any] = field(default_factory=list)  # AcousticView per frame (acoustic)
     skipped: int = 0
     units: str = ""
+    dropped: DroppedFrames = field(default_factory=DroppedFrames)
 
 
 @dataclass(frozen=True)
@@ -238,17 +238,6 @@ class InspectionResult:
         return "\n".join(lines)
 
 
-class _Clock:
-    def __init__(self) -> None:
-        self._last = time.perf_counter()
-        self.laps: dict[str, float] = {}
-
-    def lap(self, name: str) -> None:
-        now = time.perf_counter()
-        self.laps[name] = round(now - self._last, 3)
-        self._last = now
-
-
 # --------------------------------------------------------------------------------------------
 # the job
 
@@ -273,11 +262,12 @@ def run_inspection(
     cfg = config or InspectConfig()
     out = _check_out(Path(out_dir))
     # the baselines' manifests first: a wrong --baseline fails before the mapping
-    baselines = baseline_sources(cfg.change)
+    baselines = baseline_sources(cfg.change, recording_path)
     rig_model = rig if isinstance(rig, Rig) else load_rig(rig)
-    clock = _Clock()
+    _check_defect_camera(cfg.defects, rig_model)
+    clock = StepClock()
     with _Staging(out) as staging:
-        # 0. the trajectory and the dense map from the LiDAR (seed 001 Sec. 4.2; anomap map)
+        # 0. the trajectory and the dense map from the LiDAR (TA-Mapping Sec. 4.2; anomap map)
         mapped = _map(recording_path, rig_model, staging, cfg, progress)
         cloud = _read_map(staging)
         clock.lap("mapping")
@@ -310,10 +300,17 @@ def run_inspection(
             # 2.-3. alarms per modality, reflections out, colour code, findings (Sec. 4.3-4.4)
             fused = _fuse(cloud, thermal, acoustic, cfg.fusion)
             clock.lap("fusion")
-            # 3b. defects: masks onto the map, clustered and measured (seed 003 Sec. 3.3)
-            fused = _defects(recording, resolution, rig_model, mapped.trajectory, cloud, fused, cfg)
+            # frames left out as unusable, each counted once however many stages read it
+            dropped = mapped.dropped_frames
+            for labels in (thermal, acoustic):
+                if labels is not None:
+                    dropped = dropped.merged(labels.dropped)
+            # 3b. defects: masks onto the map, clustered and measured (Charron et al. Sec. 3.3)
+            fused, dropped = _defects(
+                recording, resolution, rig_model, mapped.trajectory, cloud, fused, cfg, dropped
+            )
             clock.lap("defects")
-            # 3c. change against earlier inspections: objects and the site's map (seed 000)
+            # 3c. change against earlier inspections: objects and the site's map (STF-Inspector)
             fused, change = compare_with_baselines(
                 recording_path, rig_model, staging, cloud, fused, cfg.change, baselines
             )
@@ -336,10 +333,13 @@ def run_inspection(
                 clock,
                 started,
                 change,
+                dropped,
             )
             clock.lap("report")
         _write_config(staging, cfg, mapped.config)
-        write_manifest(staging, recording_path, rig, rig_model, mapped, fused)
+        write_manifest(
+            staging, recording_path, rig, rig_model, mapped, fused, dropped_frames=dropped
+        )
         # 6. outputs: staged beside the folder, moved in complete
         _move_in(staging, out)
     seconds = time.perf_counter() - started
@@ -495,6 +495,7 @@ def _label(
         views=views,
         skipped=fused.frames_read - fused.frames_used,
         units=units or "",
+        dropped=fused.dropped,
     )
 
 
@@ -506,9 +507,11 @@ def _defects(
     cloud: Any,
     fused: Any,
     cfg: InspectConfig,
-) -> Any:
+    dropped: DroppedFrames,
+) -> tuple[Any, DroppedFrames]:
     """The fusion result with the measured defects of ``cfg.defects`` added as findings (ids
-    after the alarms and warnings), and the map's ``defect_class``/``finding_id`` fields."""
+    after the alarms and warnings), and the map's ``defect_class``/``finding_id`` fields; and
+    ``dropped`` with the frames the defect camera's stream left out."""
     import dataclasses
 
     from anomap.labeling import label_stream
@@ -516,7 +519,7 @@ def _defects(
 
     dc = cfg.defects
     if dc.detector is None:
-        return fused
+        return fused, dropped
     sensor = resolution.camera(dc.camera, option="--defect-camera")
     detector, class_names = _defect_detector(dc, sensor)
     labels = label_stream(
@@ -548,7 +551,42 @@ def _defects(
         finding_id[np.asarray(f.point_indices, dtype=np.int64)] = f.id
     fields["finding_id"] = finding_id
     fields["defect_class"] = np.where(np.isin(label, list(names)), label, 0).astype(np.uint8)
-    return dataclasses.replace(fused, findings=(*fused.findings, *defects), fields=fields)
+    fused = dataclasses.replace(fused, findings=(*fused.findings, *defects), fields=fields)
+    return fused, dropped.merged(labels.dropped)
+
+
+#: The built-in detectors that read colour images (anomap.detect.cracks / spalls).
+_RGB_DETECTORS = ("cracks", "spalls")
+
+
+def _check_defect_camera(dc: DefectsConfig, rig: Rig) -> None:
+    """Before the mapping: the defect camera is in the rig, and an RGB camera where the
+    detector needs one. Otherwise a thermal camera would be picked without a word and the
+    run would end, after the whole map, with no defects or an error about the camera."""
+    from anomap.errors import RigError
+
+    if dc.detector is None:
+        return
+    cameras = {n: s.kind for n, s in rig.sensors.items() if s.is_camera}
+    listed = ", ".join(f"{n} ({k})" for n, k in cameras.items()) or "none"
+    if dc.camera is not None and dc.camera not in cameras:
+        msg = f"--defect-camera {dc.camera!r} is not a camera of the rig; its cameras: {listed}"
+        raise RigError(msg)
+    if dc.detector not in _RGB_DETECTORS:
+        return
+    chosen = {dc.camera: cameras[dc.camera]} if dc.camera is not None else cameras
+    if "rgb" not in chosen.values():
+        which = (
+            f"--defect-camera {dc.camera!r} is not an rgb camera"
+            if dc.camera
+            else "the rig has no rgb camera"
+        )
+        msg = (
+            f"--detect {dc.detector} finds {dc.detector} in RGB images, but {which} (cameras: "
+            f"{listed}); add the RGB camera to the rig, or bring another camera's defects "
+            "with --masks or --model"
+        )
+        raise RigError(msg)
 
 
 def _defect_detector(dc: DefectsConfig, sensor: Any) -> tuple[Any, tuple[str, ...]]:
@@ -645,9 +683,10 @@ def _report(
     thermal: Labels | None,
     acoustic: Labels | None,
     cfg: InspectConfig,
-    clock: _Clock,
+    clock: StepClock,
     started: float,
     change: Any = None,
+    dropped: DroppedFrames | None = None,
 ) -> Path:
     from anomap.report import build_report
 
@@ -670,6 +709,7 @@ def _report(
         ],
         extra_thumbnails=thumbs,
         sections=sections,
+        dropped_frames=dropped.to_json() if dropped is not None else (),
     )
 
 

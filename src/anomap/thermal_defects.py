@@ -1,4 +1,4 @@
-"""What ``anomap thermal --defects/--overlay`` runs: one thermogram's defects (seed 002 Sec. 3.2)
+"""What ``anomap thermal --defects/--overlay`` runs: one thermogram's defects (IR-SfM Sec. 3.2)
 and their contours drawn on the visible image (or on the thermogram itself).
 
     found, drawn = thermal_defect_outputs(temperature_c, visible=Path("rgb.jpg"),
@@ -64,8 +64,13 @@ def thermal_defect_outputs(
 def _read_rgb(path: Path) -> NDArray[np.uint8]:
     import cv2
 
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if img is None:
-        msg = f"cannot read the visible image {path}; give a PNG or JPEG"
-        raise InputError(msg)
+    from anomap.io.images import read_image_file
+
+    img = read_image_file(
+        path,
+        what="visible image",
+        flags=cv2.IMREAD_COLOR,
+        error=InputError,
+        hint="give a PNG or JPEG",
+    )
     return np.ascontiguousarray(img[:, :, ::-1])

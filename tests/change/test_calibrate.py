@@ -1,4 +1,4 @@
-"""Thermal–colour offset calibration (seed 000 Eq. 1–3): synthetic images and the simulator."""
+"""Thermal–colour offset calibration (STF-Inspector Eq. 1–3): synthetic images and the simulator."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""End to end on synthetic captures: alignment, identities, η, ΔD, ΔT (seed 000 Fig. 7)."""
+"""End to end on synthetic captures: alignment, identities, η, ΔD, ΔT (STF-Inspector Fig. 7)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Feature kernels (seed 000 Eq. 4-8, Fig. 9) on synthetic data of known change."""
+"""Feature kernels (STF-Inspector Eq. 4-8, Fig. 9) on synthetic data of known change."""
 
 from __future__ import annotations
 

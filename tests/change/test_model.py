@@ -1,4 +1,4 @@
-"""The MLP (seed 000 Sec. 2.3.1, 3): training, save/load round trip, outcomes."""
+"""The MLP (STF-Inspector Sec. 2.3.1, 3): training, save/load round trip, outcomes."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The seed-000 protocol dataset from the simulator: class plan, folders, resumption."""
+"""The STF-Inspector protocol dataset from the simulator: class plan, folders, resumption."""
 
 from __future__ import annotations
 

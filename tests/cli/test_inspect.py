@@ -69,14 +69,16 @@ def test_bad_input_is_one_line_and_exit_2(
     assert_one_line_error(code, err, "missing")
     afile = tmp_path / "file"
     afile.write_text("x")
-    code, _, err = run(["inspect", str(tmp_path), "--rig", str(rig), "--out", str(afile)], capsys)
-    assert_one_line_error(code, err, "is a file")
+    rec = tmp_path / "rec"
+    rec.mkdir()
+    code, _, err = run(["inspect", str(rec), "--rig", str(rig), "--out", str(afile)], capsys)
+    assert_one_line_error(code, err, "is not a folder")
     bad = tmp_path / "bad.yaml"
     bad.write_text("fusion: {alarms: {thermal_alarm_c: -5}}\n")
     code, _, err = run(
         [
             "inspect",
-            str(tmp_path),
+            str(rec),
             "--rig",
             str(rig),
             "--out",

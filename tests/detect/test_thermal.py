@@ -1,4 +1,4 @@
-"""Thermal defect segmentation (seed 002 Sec. 3.2) and ring spots on synthetic thermograms.
+"""Thermal defect segmentation (IR-SfM Sec. 3.2) and ring spots on synthetic thermograms.
 
 The scene: a cold sky (5 °C) above a facade with a temperature gradient (20-26 °C across it)
 and NETD-like noise (0.08 °C), a hot rectangle (+4 °C, 60 x 40 px), a hot disc (+2.5 °C,
@@ -95,7 +95,7 @@ def _assert_closed(contour: np.ndarray) -> None:
     assert steps.max() <= 1.0, "consecutive contour points (and last-first) must be 8-neighbours"
 
 
-# ----------------------------------------------------------------------------- seed 002 steps
+# ------------------------------------------------------------------------------- IR-SfM steps
 
 
 def test_otsu_foreground_removes_the_sky(scene: Scene) -> None:

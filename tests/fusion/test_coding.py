@@ -1,4 +1,4 @@
-"""The red/blue/green code of seed 001 and the shared-voxel test of both alarms."""
+"""The red/blue/green code of TA-Mapping and the shared-voxel test of both alarms."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The fusion settings: seed 001's defaults and ranges, unknown keys refused."""
+"""The fusion settings: TA-Mapping's defaults and ranges, unknown keys refused."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The machine room of seed 001 as synthetic per-point fields: the fusion stage's right answer.
+"""The machine room of TA-Mapping as synthetic per-point fields: the fusion stage's right answer.
 
 The room's geometry and temperatures come from the simulator's scene (``machine_room.build``:
 a hot, leaking test board, a hot silent radiator, a loud cool manipulator, a 40 °C display,
@@ -26,7 +26,7 @@ from anomap.sim.scene import Scene
 from anomap.sim.scenes import machine_room
 from anomap.sim.surface import surface_temperature_c
 
-CAMERA = PinholeCamera.from_fov(64, 48, hfov_deg=90.0, vfov_deg=51.0)  # Sorama L642 (seed 001)
+CAMERA = PinholeCamera.from_fov(64, 48, hfov_deg=90.0, vfov_deg=51.0)  # Sorama L642 (TA-Mapping)
 SIGMA_RAD = math.radians(3.07)  # its main lobe, 1σ
 CAMERA_HEIGHT_M = 0.65
 PITCH_DEG = -5.0  # forward cameras pitched 5° down (the simulated ground robot)

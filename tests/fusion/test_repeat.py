@@ -1,4 +1,4 @@
-"""Repeatability of findings over repeated runs of a route (seed 001 Sec. 5.4)."""
+"""Repeatability of findings over repeated runs of a route (TA-Mapping Sec. 5.4)."""
 
 from __future__ import annotations
 

@@ -16,9 +16,7 @@ def hostile_places(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
     root = tmp_path_factory.mktemp("hostile_inputs")
     sample = root / "sample"
-    simulate(
-        SimConfig(scene="machine_room", duration_s=2.0, scale=0.25, format="folder"), sample
-    )
+    simulate(SimConfig(scene="machine_room", duration_s=2.0, scale=0.25, format="folder"), sample)
     tiny = make_recording(root / "tiny")
     tiny_rig = root / "tiny_rig.yaml"
     tiny_rig.write_text(RIG)

@@ -15,7 +15,6 @@ own empty folder) and ``{out}`` (``{tmp}/out``, not made). ``prepare`` may write
 from __future__ import annotations
 
 import hashlib
-import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -75,7 +74,7 @@ def _sha256(path: Path) -> str:
 
 
 def _listing(folder: Path) -> set[str]:
-    return set(os.listdir(folder)) if folder.is_dir() else set()
+    return {p.name for p in folder.iterdir()} if folder.is_dir() else set()
 
 
 def run_case(
@@ -89,14 +88,16 @@ def run_case(
     if case.prepare is not None:
         env.update(case.prepare(tmp, env) or {})
     argv = [a.format(**{k: str(v) for k, v in env.items()}) for a in case.argv]
-    # inputs: every existing path named on the command line except the output itself
+    # inputs: every existing path the case made or was given, named on the command line
+    roots = [Path(p).resolve() for p in env.values()]
     inputs = {
         a: tree_digest(Path(a))
         for a in argv
         if a != str(env["out"])
         and not a.startswith("-")
         and _exists(Path(a))
-        and not Path(a).is_char_device()
+        and any(Path(a).resolve().is_relative_to(r) for r in roots)
+        and (Path(a).is_file() or Path(a).is_dir())
     }
     out_parent = env["out"].parent
     listed_before = _listing(out_parent)

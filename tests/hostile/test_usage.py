@@ -10,8 +10,11 @@ from tests.hostile.harness import Case, cases_param, run_case
 CASES = [
     Case("unknown-option", ("info", "{tiny}", "--jsn"), message="--jsn"),
     Case("missing-rig", ("inspect", "{tiny}", "--out", "{out}"), message="--rig"),
-    Case("duration-not-a-number", ("sim", "plenum", "--out", "{out}", "--duration", "abc"),
-         message="--duration"),
+    Case(
+        "duration-not-a-number",
+        ("sim", "plenum", "--out", "{out}", "--duration", "abc"),
+        message="--duration",
+    ),
     Case("unknown-command", ("inspekt", "{tiny}"), message="inspekt"),
     Case("history-without-folders", ("history",), message="missing"),
     Case("align-negative-voxel", ("align", "{tiny}", "{tiny}", "--voxel", "-1"), message="voxel"),
@@ -19,8 +22,9 @@ CASES = [
     Case("bare-anomap", (), message="a command"),
     Case("unknown-subcommand", ("change", "frobnicate"), message="frobnicate"),
     Case("extra-argument", ("info", "{tiny}", "{tiny}"), message="unexpected extra argument"),
-    Case("int-option-float", ("sim", "plenum", "--out", "{out}", "--seed", "1.5"),
-         message="--seed"),
+    Case(
+        "int-option-float", ("sim", "plenum", "--out", "{out}", "--seed", "1.5"), message="--seed"
+    ),
 ]
 
 

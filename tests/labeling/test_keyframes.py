@@ -1,4 +1,4 @@
-"""Keyframes by motion (seed 003 Sec. 3.2.1) on synthetic trajectories."""
+"""Keyframes by motion (Charron et al. Sec. 3.2.1) on synthetic trajectories."""
 
 from __future__ import annotations
 

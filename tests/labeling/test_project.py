@@ -1,5 +1,5 @@
 """Images onto the map: the cover test, occlusion, the three modes, every camera model, and the
-real parking-garage case (seed 003's own test data)."""
+real parking-garage case (Charron et al.'s own test data)."""
 
 from __future__ import annotations
 
@@ -187,7 +187,7 @@ CAMERAS: dict[str, CameraModel] = {
 
 @pytest.fixture(scope="module")
 def garage_scene() -> tuple[np.ndarray, np.ndarray, object]:
-    """seed 003's garage (sim soffit): a map sampled by rays from four places along a bay,
+    """Charron et al.'s garage (sim soffit): a map sampled by rays from four places along a bay,
     with each point's instance id; and the ray caster."""
     from anomap.sim.raycast import SceneRaycaster
     from anomap.sim.scenes import get_scene
@@ -249,7 +249,7 @@ def column_scene() -> tuple[np.ndarray, np.ndarray, object, np.ndarray]:
 @pytest.mark.parametrize("name", ["plumb_bob", "double_sphere"])
 def test_labels_are_the_surfaces_the_camera_sees(name: str, column_scene) -> None:
     """The instance each pixel sees (the ray caster's truth mask) is the labelled point's own;
-    plain projection (seed 001) paints the column onto the wall behind it."""
+    plain projection (TA-Mapping) paints the column onto the wall behind it."""
     from anomap.sim.sensors._common import cast_camera
 
     pts, ids, caster, T_map_cam = column_scene
@@ -265,7 +265,7 @@ def test_labels_are_the_surfaces_the_camera_sees(name: str, column_scene) -> Non
     assert len(proj) > 0.5 * len(naive)
 
 
-# -- the real case: seed 003's parking garage ---------------------------------------------------
+# -- the real case: Charron et al.'s parking garage ------------------------------------------------
 
 
 def _garage_case(shared_data: Path) -> dict[str, object]:
@@ -316,7 +316,7 @@ def test_parking_garage_mask_lands_on_the_crack(shared_data: Path) -> None:
     assert 400 < crack.size < 3000
     # the crack is on the column 3.1-3.6 m from the camera, none of it on the wall 9 m behind
     assert proj.range_m[defect].max() < 4.0
-    # a crack running down the column (seed 003 Table 6: 0.2-1.4 m long), within the column's
+    # a crack running down the column (Charron et al. Table 6: 0.2-1.4 m long), within the column's
     # 0.65 m width (Table 9, measurement 6); the map's z is up
     extent = np.ptp(pts[crack], axis=0)
     assert 0.4 < extent[2] < 1.5

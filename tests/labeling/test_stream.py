@@ -27,7 +27,7 @@ from anomap.labeling.values import image_values, thermal_celsius
 
 @pytest.fixture(scope="module")
 def machine_room(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
-    """1 s of the machine room (seed 001's lab) seen by the A70 thermal camera at 1/4 size, and
+    """1 s of the machine room (TA-Mapping's lab) seen by the A70 thermal camera at 1/4 size, and
     a map ray-cast from the route and two other places (1-2 cm spacing near the route)."""
     from anomap.config.loading import load_rig
     from anomap.io.recording import open_recording
@@ -212,6 +212,73 @@ def test_frames_outside_the_trajectory_are_counted_and_warned() -> None:
     np.testing.assert_array_equal(fused.frame_stamps_ns, [0.5 * S, 1.5 * S])
 
 
+def _acoustic(stamp_s: float, db: float, shape: tuple[int, int] = (H, W)) -> ImageRecord:
+    return ImageRecord(round(stamp_s * S), "cam", "32FC1", np.full(shape, db, np.float32))
+
+
+def test_bad_frames_are_dropped_counted_and_warned_once() -> None:
+    nan = _acoustic(0.4, 70.0)
+    nan.pixels[3, 4] = np.nan
+    inf = _acoustic(0.6, 70.0)
+    inf.pixels[:] = np.inf
+    small = _acoustic(0.8, 70.0, (H - 2, W - 2))
+    frames = [_acoustic(0.2 * i, 40.0 + i) for i in range(1, 6)] + [nan, inf, small]
+    rec = FakeRecording(sorted(frames, key=lambda im: im.stamp_ns))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fused = label_stream(
+            rec, _resolution("acoustic"), _still([0.0, 2.0]), _wall(), sensor="cam", units="db"
+        )
+    quality = [w for w in caught if issubclass(w.category, DataQualityWarning)]
+    assert len(quality) == 1 and "3 of 8 images of 'cam'" in str(quality[0].message)
+    assert (fused.frames_read, fused.frames_used) == (8, 5)
+    assert fused.dropped.to_json() == [
+        {"topic": "/cam/image", "reason": "NaN/inf pixels", "frames": 2, "of": 8},
+        {
+            "topic": "/cam/image",
+            "reason": f"{W - 2}x{H - 2} pixels, not the camera's {W}x{H}",
+            "frames": 1,
+            "of": 8,
+        },
+    ]
+    # the dropped frames put nothing on the map: the loudest used frame is the last good one
+    assert fused.scalar is not None
+    seen = fused.scalar.seen
+    np.testing.assert_allclose(fused.scalar.max[seen], 45.0)
+    # an encoding its units do not arrive in is dropped too (16-bit is not dB)
+    wrong = ImageRecord(S, "cam", "16UC1", np.full((H, W), 7, np.uint16))
+    with pytest.warns(DataQualityWarning, match="1 of 3 images"):
+        fused = label_stream(
+            FakeRecording([_acoustic(0.5, 40.0), _acoustic(0.7, 41.0), wrong]),
+            _resolution("acoustic"),
+            _still([0.0, 2.0]),
+            _wall(),
+            sensor="cam",
+            config=LabelingConfig(max_dropped_fraction=0.5),
+        )
+    assert fused.dropped.counts == {("/cam/image", "encoding 16UC1, not 32FC1 or 64FC1"): 1}
+
+
+def test_a_stream_of_mostly_bad_frames_stops_with_the_commonest_reason() -> None:
+    bad = [_acoustic(0.2 * i, 50.0) for i in range(1, 4)]
+    for im in bad:
+        im.pixels[0, 0] = np.nan
+    rec = FakeRecording([_acoustic(0.1, 50.0), *bad])
+    with pytest.raises(InputError, match=r"3 of 4 frames of /cam/image .*NaN/inf pixels, 3 frames"):
+        label_stream(rec, _resolution("acoustic"), _still([0.0, 2.0]), _wall(), sensor="cam")
+    # the share is a setting: with 1 no share of bad frames stops the run
+    with pytest.warns(DataQualityWarning, match="3 of 4 images"):
+        fused = label_stream(
+            rec,
+            _resolution("acoustic"),
+            _still([0.0, 2.0]),
+            _wall(),
+            sensor="cam",
+            config=LabelingConfig(max_dropped_fraction=1.0),
+        )
+    assert fused.frames_used == 1 and fused.dropped.dropped() == 3
+
+
 def test_keyframes_skip_frames_until_the_camera_moves() -> None:
     rec = FakeRecording([_thermal(0.1 * i, 20.0 + i) for i in range(6)])
     moving = _still([0.0, 1.0])
@@ -255,7 +322,8 @@ def test_stream_errors_say_what_to_do() -> None:
     with pytest.raises(CalibrationError, match="base"):
         label_stream(rec, _resolution("thermal"), other, _wall(), sensor="cam")
     big = PinholeCamera.from_fov(2 * W, 2 * H, hfov_deg=60.0, vfov_deg=47.0)
-    with pytest.raises(CalibrationError, match="resolution"):
+    # every frame of another size than the camera model: dropped, and the topic is unusable
+    with pytest.raises(InputError, match=r"1 of 1 frames of /cam/image.*not the camera's 80x60"):
         label_stream(rec, _resolution("thermal", camera=big), traj, _wall(), sensor="cam")
     with pytest.raises(InputError, match="one id per pixel"):
         label_stream(

@@ -1,6 +1,6 @@
 """Accuracy on a simulated 25 m loop in a room: ATE RMSE <= 5 cm after refinement.
 
-The machine room of the simulator (seed 001's lab: machines, cabinets, a test board) walked by
+The machine room of the simulator (TA-Mapping's lab: machines, cabinets, a test board) walked by
 the ground robot around its 15 m route and on, 25 m in all, so the second lap revisits the first.
 A VLP-16 at a quarter of its azimuth samples and 1 m/s keep the test short; the bench
 (bench/bench_mapping.py) runs the full sensor at walking pace.

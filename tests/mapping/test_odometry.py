@@ -173,6 +173,6 @@ def test_a_jump_in_the_data_stops_the_odometry(stream: Stream) -> None:
 
 
 def test_floor_and_ceiling_filter_for_registration(stream: Stream) -> None:
-    # seed 001: registration on the walls only, between 0.3 m below and 1.5 m above the sensor
+    # TA-Mapping: registration on the walls only, between 0.3 m below and 1.5 m above the sensor
     result = odometry(stream, z_limits_m=(-0.3, 1.5))
     assert ate_m(result) < 0.05

@@ -1,4 +1,4 @@
-"""Map quality without ground truth (seed 003, Sec. 5.5.1): surface thickness of the largest
+"""Map quality without ground truth (Charron et al., Sec. 5.5.1): surface thickness of the largest
 planes and CloudCompare's surface density, on synthetic rooms of known noise and the real
 garage crop."""
 
@@ -118,7 +118,7 @@ def test_map_quality_of_the_real_garage_crop(shared_data: Path) -> None:
     )
     quality = map_quality(cloud.positions)
     data = json.loads(json.dumps(quality.to_json()))
-    # measured: 2.7 cm mean thickness over 5 vertical planes, 1.6 pt/cm^2 (seed 003, Table 7,
+    # measured: 2.7 cm mean thickness over 5 vertical planes, 1.6 pt/cm^2 (Charron et al., Table 7,
     # reports 3.6-4.2 cm and 0.49-0.54 pt/cm^2 for its whole garage map)
     thickness = data["surface_thickness"]
     assert 0.005 < thickness["mean_m"] < 0.05

@@ -156,7 +156,7 @@ def test_imu_measures_gravity_and_cameras_see_the_faults() -> None:
     assert min(thermal_max_c) > 35.0  # the hot spot: 25 K above a ~20 degC wall
     assert min(acoustic_max_db) > 50.0  # the leak, over a 38 dB background
     thermal = next(i for i in infos if i.frame_id == "thermal_optical_frame")
-    # FLIR A70's 51 deg horizontal field of view at 160 px (seed 001, Eq. 4)
+    # FLIR A70's 51 deg horizontal field of view at 160 px (TA-Mapping, Eq. 4)
     assert thermal.K[0, 0] == pytest.approx(80 / np.tan(np.radians(25.5)))
 
 

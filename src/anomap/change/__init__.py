@@ -1,6 +1,6 @@
-"""Object-centric change detection between a test capture and baselines (seed 000, STF-Inspector).
+"""Object-centric change detection between a test capture and baselines (STF-Inspector).
 
-Pipeline (seed 000 Sec. 2.3, Fig. 7), one module per step:
+Pipeline (STF-Inspector Sec. 2.3, Fig. 7), one module per step:
 
     capture.py    stop-and-capture recordings -> Capture records (depth, thermal on it, T/RH)
     segment.py    instance masks: imported (simulator truth, anomap.detect) or geometric

@@ -1,5 +1,5 @@
-"""``anomap inspect --baseline``: this inspection against earlier ones of the same site (seed 000,
-STF-Inspector; docs/change-in-inspect.md).
+"""``anomap inspect --baseline``: this inspection against earlier ones of the same site
+(STF-Inspector; docs/change-in-inspect.md).
 
 For a capture recording (RGB-D + thermal stop-and-capture) every object is compared with the
 baselines' (anomap.change.extract: percentile distance D, Eq. 8; relative ΔT, Fig. 9; the mean
@@ -19,22 +19,20 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from anomap.change.config import ChangeConfig
+from anomap.config.base import StageModel
 from anomap.config.rig import Rig
+from anomap.io.jsonfile import write_json
 from anomap.io.manifest import read_manifest
 
 if TYPE_CHECKING:
     from anomap.change.extract import ObjectData
 
 
-class _Stage(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
-
-
-class ChangeInspectConfig(_Stage):
-    """Change against earlier inspections of the same site (seed 000, STF-Inspector;
+class ChangeInspectConfig(StageModel):
+    """Change against earlier inspections of the same site (STF-Inspector;
     docs/change-in-inspect.md): each object of a capture recording compared with the
     baselines' (percentile distance D, Eq. 8; relative ΔT, Fig. 9; mean over baselines, Eq. 5),
     and the whole map against the first baseline's map (C2C + M3C2)."""
@@ -117,11 +115,24 @@ def _inspection_folder(
     return link_dir
 
 
-def baseline_sources(cc: ChangeInspectConfig) -> list[tuple[Path, dict[str, Any]]]:
+def baseline_sources(
+    cc: ChangeInspectConfig, recording: Path | str | None = None
+) -> list[tuple[Path, dict[str, Any]]]:
     """(folder, manifest) of each baseline, checked before anything runs: its manifest, its
-    recording where the manifest says, the change model's file."""
+    recording where the manifest says, the change model's file; and that no baseline is given
+    twice or is an inspection of ``recording`` (the one being inspected)."""
+    from anomap.change.dataset import first_repeat
     from anomap.errors import InputError
 
+    # a repeated baseline would count twice in the mean over baselines (Eq. 5)
+    repeat = first_repeat(cc.baselines)
+    if repeat is not None:
+        i, j = repeat
+        msg = (
+            f"--baseline {cc.baselines[j]} is given twice (baselines {i + 1} and {j + 1}, the "
+            "same folder); give each earlier inspection once"
+        )
+        raise InputError(msg)
     out = []
     for b in cc.baselines:
         manifest = read_manifest(b)
@@ -129,6 +140,13 @@ def baseline_sources(cc: ChangeInspectConfig) -> list[tuple[Path, dict[str, Any]
             msg = (
                 f"--baseline {b}: its recording {manifest['recording']} (inspection.json) is "
                 "missing; put it back there or edit the path in inspection.json"
+            )
+            raise InputError(msg)
+        if recording is not None and first_repeat([recording, manifest["recording"]]):
+            # compared with itself, every object would come out unchanged
+            msg = (
+                f"--baseline {b} is an inspection of {recording}, the recording being "
+                "inspected; give an earlier inspection of the site as the baseline"
             )
             raise InputError(msg)
         out.append((Path(b), manifest))
@@ -196,7 +214,12 @@ def _prepare(folder: Path, cfg: ChangeConfig, name: str) -> Any:
     from anomap.change.extract import prepare_inspection
 
     masks = "truth" if cfg.segmenter.source == "imported" else "none"
-    captures = load_captures(folder, config=cfg.capture_settings, masks=masks)  # type: ignore[arg-type]
+    captures = load_captures(
+        folder,
+        config=cfg.capture_settings,
+        masks=masks,  # type: ignore[arg-type]
+        global_alignment=cfg.association.global_alignment,
+    )
     return prepare_inspection(captures, cfg, name=name)
 
 
@@ -564,10 +587,7 @@ def _write_changes(
 ) -> None:
     """changes.json: every compared object's D, ΔT and verdict (what ``anomap history``
     trends), and the site change map's summary."""
-    import json
     import math
-
-    from anomap.io.atomic import atomic_write_text
 
     def clean(v: Any) -> Any:
         if isinstance(v, float) and not math.isfinite(v):
@@ -584,7 +604,7 @@ def _write_changes(
         "objects": outcome.objects,
         "site_map": outcome.site_map,
     }
-    atomic_write_text(staging / "changes.json", json.dumps(clean(doc), indent=1) + "\n")
+    write_json(staging / "changes.json", clean(doc), indent=1)
 
 
 def _site_change(

@@ -1,4 +1,4 @@
-"""Test against baseline: global alignment and object identity (seed 000 Sec. 2.3.1-2.3.2).
+"""Test against baseline: global alignment and object identity (STF-Inspector Sec. 2.3.1-2.3.2).
 
 - :func:`global_transform`: ``T_base_test`` between the global clouds of two inspections with
   anomap.mapping.align (DBSCAN outlier removal, FPFH + RANSAC, point-to-plane ICP), started
@@ -40,7 +40,7 @@ class GlobalAlignment:
 @dataclass(frozen=True, slots=True)
 class GlobalCloud:
     """An inspection's global cloud, ready to register: points (N, 3) map frame after DBSCAN
-    outlier removal (seed 000 Sec. 2.3.2), unit normals (N, 3)."""
+    outlier removal (STF-Inspector Sec. 2.3.2), unit normals (N, 3)."""
 
     points: FloatArray
     normals: FloatArray

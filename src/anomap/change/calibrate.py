@@ -1,4 +1,4 @@
-"""Thermal–colour offset calibration (seed 000, Sec. 2.2.1, Eq. 1–3; ``anomap calibrate
+"""Thermal–colour offset calibration (STF-Inspector, Sec. 2.2.1, Eq. 1–3; ``anomap calibrate
 thermal-offset``).
 
 The seed's thermal and colour cameras are coplanar with parallel axes, a baseline ``L`` apart
@@ -339,7 +339,7 @@ class ThermalOffsetCalibration:
     def to_yaml_dict(self) -> dict[str, Any]:
         f = self.fit
         return {
-            "method": "seed 000 Eq. 1-3: u_T = f_T((u_C - c_C)/f_C + L/z) + c_T + C",
+            "method": "STF-Inspector Eq. 1-3: u_T = f_T((u_C - c_C)/f_C + L/z) + c_T + C",
             "color_sensor": self.color_sensor,
             "thermal_sensor": self.thermal_sensor,
             "offset_px": [float(x) for x in f.offset_px],
@@ -563,7 +563,7 @@ def write_offset_yaml(path: Path | str, calibration: ThermalOffsetCalibration) -
     return save_yaml(
         Path(path),
         calibration.to_yaml_dict(),
-        header="# anomap calibrate thermal-offset (seed 000 Sec. 2.2.1, Eq. 1-3)",
+        header="# anomap calibrate thermal-offset (STF-Inspector Sec. 2.2.1, Eq. 1-3)",
     )
 
 

@@ -1,4 +1,4 @@
-"""Captures: what the sensor hub records at one stop (seed 000 Sec. 2.1-2.2, Table 1).
+"""Captures: what the sensor hub records at one stop (STF-Inspector Sec. 2.1-2.2, Table 1).
 
 A :class:`Capture` is one synchronised set: the depth image (the frame every other image is
 aligned to here), the thermal image resampled onto it, optionally the colour image, the hub's
@@ -11,7 +11,9 @@ colour segmenter).
 :func:`load_captures` reads an anomap recording with its rig (any format
 ``anomap.io.recording.open_recording`` reads) and returns one capture per depth image, which for
 a stop-and-capture recording is one per stop. ``masks="truth"`` imports the simulator's truth
-instance masks (``truth/masks/depth/<stamp>.png``, docs/simulator.md).
+instance masks (``truth/masks/depth/<stamp>.png``, docs/simulator.md). A capture without any
+pose (a fixed station or a handheld hub: no odometry, no /tf) is taken in its own frame when
+the captures are registered to the baselines (``global_alignment="fpfh_ransac_icp"``).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from numpy.typing import NDArray
 
 from anomap.change.config import CaptureConfig
 from anomap.core.camera import CameraModel
-from anomap.errors import CalibrationError, InputError
+from anomap.errors import CalibrationError, InputError, MappingError
 
 FloatArray = NDArray[np.float64]
 MaskSource = Literal["none", "truth"]
@@ -155,7 +157,7 @@ def sample_onto_depth(
     T_cam_depth: (4, 4) from the depth camera to the other camera. Returns (H, W) float32, NaN
     where the other camera does not see the pixel's point (pixels without a return use the
     nearest return's depth). No occlusion
-    test: the cameras of a hub are centimetres apart (seed 000 Eq. 1 treats them as a stereo
+    test: the cameras of a hub are centimetres apart (STF-Inspector Eq. 1 treats them as a stereo
     pair with a small baseline). stride: only every stride-th pixel (both axes) is projected,
     its value copied to the stride x stride block it starts, where all have a return: a
     thermal pixel spans several depth pixels (Lepton 160 px over 57°, L515 640 px over 70°).
@@ -256,6 +258,7 @@ def load_captures(
     *,
     config: CaptureConfig | None = None,
     masks: MaskSource = "none",
+    global_alignment: str = "icp_from_poses",
 ) -> list[Capture]:
     """The captures of one inspection folder (recording + rig.yaml [+ truth/]), in time order.
 
@@ -263,7 +266,12 @@ def load_captures(
     nearest in time within ``config.capture_gap_s``. Poses: the rig's odometry topic (or
     /tf), interpolated at each image's stamp, composed with the sensor's extrinsics.
     masks: ``truth`` reads ``truth/masks/depth/<stamp>.png`` and the class names of
-    ``truth/objects.json``. Raises InputError / CalibrationError on what cannot be used.
+    ``truth/objects.json``.
+    global_alignment: the association's (``AssociationConfig.global_alignment``). With
+    ``fpfh_ransac_icp`` a recording without any pose is taken in its own frame (the base at
+    the identity for every image: a fixed station, or a hub whose captures the registration
+    places); otherwise it is refused. Raises InputError / CalibrationError on what cannot be
+    used.
     """
     from anomap.config.loading import load_rig
     from anomap.core.records import ImageRecord, ScalarRecord, TransformRecord
@@ -294,7 +302,7 @@ def load_captures(
         thermal_units = rig.sensors[thermal_s.name].units
         topics = [depth_s.topic, thermal_s.topic]
         topics += [s.topic for s in (rgb_s, odom_s, temp_s, hum_s) if s is not None]
-        if odom_s is None:
+        if odom_s is None and "/tf" in recording.topics():
             topics.append("/tf")
         depth_imgs: list[ImageRecord] = []
         thermal_imgs: list[ImageRecord] = []
@@ -318,13 +326,40 @@ def load_captures(
     if not depth_imgs:
         msg = f"{recording_path} has no depth images on {depth_s.topic}"
         raise InputError(msg)
-    trajectory = recorded_trajectory(
-        poses, base_frame=resolution.base_frame, from_tf=odom_s is None
-    )
+    try:
+        trajectory = recorded_trajectory(
+            poses, base_frame=resolution.base_frame, from_tf=odom_s is None
+        )
+    except MappingError as err:
+        if global_alignment != "fpfh_ransac_icp":
+            base = resolution.base_frame
+            where = (
+                f"its odometry topic {odom_s.topic} holds no pose"
+                if odom_s is not None
+                else f"the rig has no odometry sensor and /tf holds no pose of {base!r}"
+            )
+            msg = (
+                f"{recording_path} has no poses ({where}); captures without poses (a fixed "
+                "station, a handheld hub) are taken in their own frame and registered only with "
+                "association.global_alignment: fpfh_ransac_icp; set it in the change config, "
+                "or add the odometry topic to the rig"
+            )
+            raise InputError(msg) from err
+        # no pose source at all: every image in the hub's own frame, placed by registration
+        trajectory = None
     labels = _truth_labels(truth) if masks == "truth" and truth is not None else {}
     rays = pixel_rays_z1(depth_cam)
     gap_ns = round(cfg.capture_gap_s * 1e9)
     window_ns = round(cfg.env_window_s * 1e9)
+
+    def poses_at(stamps: NDArray[np.int64]) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """``T_map_base`` (K, 4, 4) at ``stamps`` (K,) and which are known; without poses, the
+        identity (the base's own frame)."""
+        if trajectory is None:
+            return np.broadcast_to(np.eye(4), (stamps.size, 4, 4)), np.ones(stamps.size, bool)
+        T, ok = interpolate_poses(trajectory, stamps, extrapolate_ns=gap_ns)
+        return T, ok
+
     thermal_stamps = np.array([r.stamp_ns for r in thermal_imgs], dtype=np.int64)
     rgb_stamps = np.array([r.stamp_ns for r in rgb_imgs], dtype=np.int64)
     captures: list[Capture] = []
@@ -334,7 +369,7 @@ def load_captures(
             continue
         timg = thermal_imgs[ti]
         stamps = np.array([dimg.stamp_ns, timg.stamp_ns], dtype=np.int64)
-        T, ok = interpolate_poses(trajectory, stamps, extrapolate_ns=gap_ns)
+        T, ok = poses_at(stamps)
         if not ok.all():
             continue
         T_map_depth = T[0] @ T_base_depth
@@ -354,9 +389,7 @@ def load_captures(
             rgb_cam, T_base_rgb = _calibrated(rgb_s)
             rimg = rgb_imgs[ri]
             rgb = rgb_colors(rimg.pixels, encoding=rimg.encoding)
-            Tr, okr = interpolate_poses(
-                trajectory, np.array([rimg.stamp_ns]), extrapolate_ns=gap_ns
-            )
+            Tr, okr = poses_at(np.array([rimg.stamp_ns], dtype=np.int64))
             T_map_rgb = Tr[0] @ T_base_rgb if okr[0] else None
         captures.append(
             Capture(

@@ -1,8 +1,8 @@
-"""Settings of the change-detection stages (seed 000, STF-Inspector, Sec. 2.3 and 3).
+"""Settings of the change-detection stages (STF-Inspector, Sec. 2.3 and 3).
 
 One pydantic model per stage, nested in :class:`ChangeConfig`. Each field says where its default
 comes from: the seed where it gives a value, the sensor's data sheet (Lepton 3.5, L515, DHT11;
-seed 000 Table 1), or ours (said so) where the seed is silent.
+STF-Inspector Table 1), or ours (said so) where the paper is silent.
 """
 
 from __future__ import annotations
@@ -10,13 +10,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
+from anomap.config.base import StageModel
 from anomap.mapping.align import AlignConfig
 
 FeatureSet = Literal["stf", "hausdorff", "absolute", "no_env", "anomap"]
 
-#: The feature names each model variant reads (seed 000 Fig. 10 and the comparisons of Sec. 3).
+#: The feature names each model variant reads (STF-Inspector Fig. 10 and the comparisons of Sec. 3).
 FEATURE_SETS: dict[str, tuple[str, ...]] = {
     # the seed's MLP input (Sec. 2.3.1): η, ΔD, ΔT, ΔT_e, ΔH_e
     "stf": ("eta", "delta_d_raw_m", "delta_t_rel_c", "delta_te_c", "delta_he"),
@@ -100,12 +101,8 @@ HEAD_FEATURES: dict[str, dict[str, tuple[str, ...]]] = {
 }
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class CaptureConfig(_Model):
-    """How a stop-and-capture recording becomes captures (seed 000 Sec. 2.1-2.2)."""
+class CaptureConfig(StageModel):
+    """How a stop-and-capture recording becomes captures (STF-Inspector Sec. 2.1-2.2)."""
 
     capture_gap_s: Annotated[float, Field(gt=0)] = 1.0
     """Images further apart than this belong to different stops. The hub captures its sensors
@@ -124,8 +121,8 @@ class CaptureConfig(_Model):
     beyond 6 m the few returns are too sparse to compare."""
 
 
-class SegmenterConfig(_Model):
-    """Where the object masks come from (seed 000 Sec. 2.3.1 uses SAM3 on the colour image)."""
+class SegmenterConfig(StageModel):
+    """Where the object masks come from (STF-Inspector Sec. 2.3.1 uses SAM3 on the colour image)."""
 
     source: Literal["imported", "geometric", "onnx"] = "imported"
     """``imported``: instance masks given with the captures (the simulator's truth masks, or
@@ -171,8 +168,8 @@ class SegmenterConfig(_Model):
         return self
 
 
-class AssociationConfig(_Model):
-    """Global alignment and object identity across inspections (seed 000 Sec. 2.3.1-2.3.2)."""
+class AssociationConfig(StageModel):
+    """Global alignment and object identity across inspections (STF-Inspector Sec. 2.3.1-2.3.2)."""
 
     global_alignment: Literal["fpfh_ransac_icp", "icp_from_poses", "poses"] = "icp_from_poses"
     """``fpfh_ransac_icp``: the seed's FPFH + RANSAC coarse step and point-to-plane ICP
@@ -223,8 +220,8 @@ class AssociationConfig(_Model):
     """Points of an object used for voting (a random subset; ours, for speed)."""
 
 
-class FeatureConfig(_Model):
-    """Per-object features and their aggregation (seed 000 Eq. 4-8, Fig. 8-9)."""
+class FeatureConfig(StageModel):
+    """Per-object features and their aggregation (STF-Inspector Eq. 4-8, Fig. 8-9)."""
 
     percentile: Annotated[float, Field(gt=0, le=100)] = 90.0
     """Eq. 8: the directed distance is the 90th percentile of the nearest-neighbour distances
@@ -329,8 +326,8 @@ class FeatureConfig(_Model):
     (the seed's isothermal-leak failure, Sec. 3.1, Fig. 19-20)."""
 
 
-class ClassifierConfig(_Model):
-    """The MLP (seed 000 Sec. 2.3.1, Fig. 10, Sec. 3): two hidden layers of 32 ReLU units,
+class ClassifierConfig(StageModel):
+    """The MLP (STF-Inspector Sec. 2.3.1, Fig. 10, Sec. 3): two hidden layers of 32 ReLU units,
     two sigmoid outputs (deformation, leakage), BCE loss, Adam lr 0.001, full batch, 400
     epochs, no early stopping. Ours: one scikit-learn MLPClassifier per output (a logistic
     output is the seed's sigmoid + BCE) behind a quantile transform and a StandardScaler (the
@@ -358,7 +355,7 @@ class ClassifierConfig(_Model):
     """Random state of the weight initialisation."""
 
 
-class ChangeConfig(_Model):
+class ChangeConfig(StageModel):
     """Every setting of ``anomap change``."""
 
     capture: CaptureConfig = CaptureConfig()

@@ -1,4 +1,4 @@
-"""The change-detection dataset file (seed 000 Sec. 2.2: 127 samples, 58 train / 69 test).
+"""The change-detection dataset file (STF-Inspector Sec. 2.2: 127 samples, 58 train / 69 test).
 
 ``dataset.yaml``::
 
@@ -15,6 +15,7 @@ vector (Sec. 2.2): deformation (a foreign object counts) and leakage, 0 or 1.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal
@@ -29,14 +30,14 @@ Split = Literal["train", "test"]
 class Labels(BaseModel):
     """The seed's label vector (Sec. 2.2): 1 = the fault is present."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     deformation: Literal[0, 1]
     leakage: Literal[0, 1]
 
 
 class SampleEntry(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     recording: Annotated[str, Field(min_length=1)]
     split: Split
@@ -44,7 +45,7 @@ class SampleEntry(BaseModel):
 
 
 class DatasetFile(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     baselines: Annotated[list[str], Field(min_length=1)]
     samples: Annotated[list[SampleEntry], Field(min_length=1)]
@@ -79,6 +80,22 @@ def _resolve(root: Path, text: str) -> Path:
     return p if p.is_absolute() else (root / p)
 
 
+def first_repeat(paths: Sequence[Path | str]) -> tuple[int, int] | None:
+    """``(i, j)``, ``i < j``, where ``paths[j]`` is the first to name the same place as an
+    earlier ``paths[i]`` (compared resolved: ``a/../b``, ``./b`` and a link to ``b`` are
+    ``b``), or None when all differ. The paths need not exist."""
+    seen: dict[Path, int] = {}
+    for j, path in enumerate(paths):
+        try:
+            key = Path(path).resolve()
+        except (OSError, RuntimeError):  # a symlink loop: compare as written
+            key = Path(path).absolute()
+        if key in seen:
+            return seen[key], j
+        seen[key] = j
+    return None
+
+
 def load_dataset(path: Path | str, *, check_paths: bool = True) -> Dataset:
     """Read and check a dataset yaml (module docstring). Raises InputError with one line
     naming the bad key, or the first path that does not exist."""
@@ -102,10 +119,31 @@ def load_dataset(path: Path | str, *, check_paths: bool = True) -> Dataset:
         )
         for s in model.samples
     )
-    keys = [s.key for s in samples]
-    dup = sorted({k for k in keys if keys.count(k) > 1})
-    if dup:
-        msg = f"{p}: sample {dup[0]!r} is listed more than once; each recording once"
+    # a repeated baseline would count twice in the mean over baselines (Eq. 5), and a sample
+    # that is a baseline is compared with itself: both would bias the features silently
+    repeat = first_repeat(baselines)
+    if repeat is not None:
+        i, j = repeat
+        msg = (
+            f"{p}: baseline {model.baselines[j]!r} is listed twice in 'baselines' (entries "
+            f"{i + 1} and {j + 1}, the same folder); list each baseline once"
+        )
+        raise InputError(msg)
+    repeat = first_repeat([s.path for s in samples])
+    if repeat is not None:
+        i, j = repeat
+        msg = (
+            f"{p}: sample {samples[j].key!r} is listed more than once in 'samples' (entries "
+            f"{i + 1} and {j + 1}); each recording once"
+        )
+        raise InputError(msg)
+    repeat = first_repeat([*baselines, *(s.path for s in samples)])
+    if repeat is not None:
+        b, j = repeat[0], repeat[1] - len(baselines)
+        msg = (
+            f"{p}: sample {samples[j].key!r} is also baseline {model.baselines[b]!r}; a sample "
+            "is compared with the baselines, so keep it in one list only"
+        )
         raise InputError(msg)
     if check_paths:
         for q in (*baselines, *(s.path for s in samples)):

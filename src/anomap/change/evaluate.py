@@ -1,4 +1,4 @@
-"""The seed's evaluation (seed 000 Sec. 3, Tables 5-8) on a dataset's test split.
+"""The paper's evaluation (STF-Inspector Sec. 3, Tables 5-8) on a dataset's test split.
 
 - Table 5: precision, recall and F1 per fault of the STF-Inspector model;
 - Table 6: TP/FP/TN/FN rates of deformation, percentile distance (Eq. 8) vs Hausdorff (Eq. 7);
@@ -22,6 +22,7 @@ from anomap.change.config import ANOMAP_VARIANTS, FEATURE_SETS, HEAD_FEATURES, C
 from anomap.change.features import FeatureVector
 from anomap.change.model import OUTPUTS, FaultModel, train_model
 from anomap.errors import InputError
+from anomap.io.jsonfile import write_json
 
 #: The seed's figures (Tables 5-8), for printing beside ours.
 SEED_TABLES: dict[str, Any] = {
@@ -275,12 +276,10 @@ def evaluate_dataset(
 ) -> dict[str, Any]:
     """Features (cached), every variant trained on the train split and scored on the test
     split, the seed's tables; written to ``out_dir/eval.json`` and returned."""
-    import json
     from pathlib import Path
 
     from anomap.change.config import ChangeConfig
     from anomap.change.extract import dataset_features
-    from anomap.io.atomic import atomic_write_text
 
     cfg = config or ChangeConfig()
     features = dataset_features(dataset, out_dir, cfg, progress=progress)
@@ -298,5 +297,5 @@ def evaluate_dataset(
             if name in ("stf", "anomap")
         },
     }
-    atomic_write_text(Path(out_dir) / "eval.json", json.dumps(report, indent=1) + "\n")
+    write_json(Path(out_dir) / "eval.json", report, indent=1)
     return report

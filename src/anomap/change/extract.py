@@ -1,4 +1,4 @@
-"""One sample's features against its baselines: the STF-Inspector pipeline (seed 000 Fig. 7).
+"""One sample's features against its baselines: the STF-Inspector pipeline (Fig. 7).
 
     base = [prepare_inspection(load_captures(p, masks="truth"), cfg) for p in baselines]
     test = prepare_inspection(load_captures(sample, masks="truth"), cfg)
@@ -61,6 +61,7 @@ from anomap.change.segment import segment_capture
 from anomap.core.air import wet_bulb_c
 from anomap.core.transforms import transform_points
 from anomap.errors import InputError
+from anomap.io.jsonfile import write_json
 
 FloatArray = NDArray[np.float64]
 
@@ -395,7 +396,12 @@ def load_prepared(
             "recording set segmenter.source to 'geometric' (or 'onnx' with a model) in --config"
         )
         raise InputError(msg)
-    captures = load_captures(inspection, config=cfg.capture_settings, masks=source)  # type: ignore[arg-type]
+    captures = load_captures(
+        inspection,
+        config=cfg.capture_settings,
+        masks=source,  # type: ignore[arg-type]
+        global_alignment=cfg.association.global_alignment,
+    )
     return prepare_inspection(captures, cfg, name=str(inspection))
 
 
@@ -836,10 +842,7 @@ def dataset_features(
     sample in ``out_dir/features/<sample>.json`` (resumable: valid files are reused; a file
     is written atomically when its sample is done). Baselines are prepared once, and only
     when a sample needs computing. Returns {sample key: FeatureVector}."""
-    import json
     import time
-
-    from anomap.io.atomic import atomic_write_text
 
     cfg = config or ChangeConfig()
     out = Path(out_dir)
@@ -882,7 +885,7 @@ def dataset_features(
             ],
             "seconds": {"load_and_prepare": t1 - t0, "features": t2 - t1},
         }
-        atomic_write_text(feature_file(out, s.key), json.dumps(record, indent=1) + "\n")
+        write_json(feature_file(out, s.key), record, indent=1)
         result[s.key] = sf.features
         if progress is not None:
             progress("samples", len(result), total)

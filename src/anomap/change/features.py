@@ -1,4 +1,4 @@
-"""Feature kernels of the STF-Inspector (seed 000, Eq. 4-8, Fig. 8-9) and the feature record.
+"""Feature kernels of the STF-Inspector (Eq. 4-8, Fig. 8-9) and the feature record.
 
 Pure functions of numpy arrays; nearest neighbours by scipy's ``cKDTree``:
 
@@ -382,7 +382,7 @@ def ambient_deltas(
 
 @dataclass(frozen=True, slots=True)
 class FeatureVector:
-    """The features of one test sample against its baselines (seed 000 Fig. 10 + ours).
+    """The features of one test sample against its baselines (STF-Inspector Fig. 10 + ours).
 
     eta: mask missing ratio (Eq. 4). delta_d_raw_m: percentile distance aggregated (Eq. 5, 8);
     delta_d_m: the same, each object's distance density-corrected (ours); delta_d_excess_m:

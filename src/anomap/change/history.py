@@ -2,7 +2,7 @@
 
 Each ``anomap inspect`` output folder says when its recording was made (``inspection.json``)
 and, when it was compared with baselines, how much each object differs from them
-(``changes.json``: the percentile distance D of seed 000 Eq. 8, the relative ΔT of Fig. 9, the
+(``changes.json``: the percentile distance D of STF-Inspector Eq. 8, the relative ΔT of Fig. 9, the
 model's probability). :func:`site_history` orders the inspections by recording start and
 follows every object through them, which is the history-aware view the seed argues for
 (Sec. 4: faults develop; one comparison is a snapshot):
@@ -18,7 +18,6 @@ follows every object through them, which is the history-aware view the seed argu
 
 from __future__ import annotations
 
-import html
 import json
 import math
 from collections.abc import Sequence
@@ -29,7 +28,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from anomap.change.dataset import first_repeat
 from anomap.errors import InputError
+from anomap.io.jsonfile import json_text
 
 FloatArray = NDArray[np.float64]
 
@@ -182,6 +183,15 @@ def site_history(out_dirs: Sequence[Path | str], *, tolerance_m: float = 0.25) -
     if not out_dirs:
         msg = "history needs at least one `anomap inspect` output folder"
         raise InputError(msg)
+    repeat = first_repeat(out_dirs)
+    if repeat is not None:
+        # it would show as two inspections at the same time, every trend with a flat step
+        i, j = repeat
+        msg = (
+            f"{out_dirs[j]} is given twice (inspections {i + 1} and {j + 1}, the same folder); "
+            "give each inspection once"
+        )
+        raise InputError(msg)
     insp = sorted((load_inspection(d) for d in out_dirs), key=lambda i: (i.start_ns, i.ran_utc))
     n = len(insp)
     # objects of capture recordings, by id
@@ -323,12 +333,24 @@ def _series(track: Track) -> list[tuple[str, str, list[float]]]:
     return [("peak", unit, [math.nan if p is None else p.value for p in pts])]
 
 
-def sparkline_svg(values: Sequence[float], *, width: int = 120, height: int = 28) -> str:
-    """An inline SVG polyline of ``values`` (NaN: a gap), scaled to its own range."""
+@dataclass(frozen=True, slots=True)
+class Sparkline:
+    """A sparkline as templates/partials/sparkline.svg.j2 draws it: size (px), one "x,y x,y"
+    point list per run of finite values, a dot per finite value (coordinates formatted)."""
+
+    width: int
+    height: int
+    polylines: list[str]
+    dots: list[tuple[str, str]]
+
+
+def sparkline(values: Sequence[float], *, width: int = 120, height: int = 28) -> Sparkline | None:
+    """A polyline of ``values`` (NaN: a gap), scaled to its own range; None when no value is
+    finite."""
     v = np.asarray(values, dtype=np.float64)
     ok = np.isfinite(v)
     if not ok.any():
-        return ""
+        return None
     lo, hi = float(v[ok].min()), float(v[ok].max())
     span = hi - lo if hi > lo else 1.0
     n = max(len(v) - 1, 1)
@@ -343,19 +365,17 @@ def sparkline_svg(values: Sequence[float], *, width: int = 120, height: int = 28
             run = []
     if run:
         parts.append(run)
-    lines = "".join(
-        f'<polyline fill="none" stroke="#c30" stroke-width="1.5" points="{" ".join(r)}"/>'
-        for r in parts
-    )
-    dots = "".join(
-        f'<circle cx="{x:.1f}" cy="{y:.1f}" r="2" fill="#c30"/>'
-        for x, y in zip(xs, ys, strict=True)
-        if math.isfinite(y)
-    )
-    return (
-        f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
-        f'viewBox="0 0 {width} {height}">{lines}{dots}</svg>'
-    )
+    dots = [(f"{x:.1f}", f"{y:.1f}") for x, y in zip(xs, ys, strict=True) if math.isfinite(y)]
+    return Sparkline(width, height, [" ".join(r) for r in parts], dots)
+
+
+def sparkline_svg(values: Sequence[float], *, width: int = 120, height: int = 28) -> str:
+    """An inline SVG polyline of ``values`` (NaN: a gap), scaled to its own range; "" when no
+    value is finite."""
+    from anomap.report.templating import render
+
+    spark = sparkline(values, width=width, height=height)
+    return "" if spark is None else render("partials/sparkline.svg.j2", spark=spark).rstrip("\n")
 
 
 def _cell(p: TrendPoint | None, name: str, value: float, *, first: bool) -> str:
@@ -394,53 +414,40 @@ def history_rows(history: History, *, all_tracks: bool = False) -> list[list[str
 
 
 def history_html(history: History, *, all_tracks: bool = False) -> str:
-    """A small self-contained page: the inspections, then each track's values per inspection
-    with an inline SVG sparkline per measure."""
-    heads = "".join(
-        f"<th>{k + 1}<br><small>{html.escape(i.out_dir.name)}</small></th>"
-        for k, i in enumerate(history.inspections)
-    )
-    body = []
+    """A small self-contained page (templates/history.html.j2): the inspections, then each
+    track's values per inspection with an inline SVG sparkline per measure."""
+    from anomap.report.templating import render
+
+    tracks = []
     for t in shown_tracks(history, all_tracks=all_tracks):
-        series = _series(t)
-        for s, (name, unit, values) in enumerate(series):
-            who = ""
-            if s == 0:
-                label = f"{t.kind} {t.key}" + (f" {t.name}" if t.name else "")
-                label += f" ({t.label})" if t.label else ""
-                who = f'<td rowspan="{len(series)}">{html.escape(label)}</td>'
-            cells = "".join(
-                f"<td>{html.escape(_cell(p, name, v, first=s == 0))}</td>"
-                for p, v in zip(t.points, values, strict=True)
-            )
-            body.append(
-                f"<tr>{who}<td>{html.escape(f'{name} {unit}'.strip())}</td>{cells}"
-                f"<td>{sparkline_svg(values)}</td></tr>"
-            )
-    insp = "".join(
-        f"<li>{k + 1}: {html.escape(str(i.out_dir))} (recording {html.escape(i.recording)}, "
-        f"start {i.start_ns} ns{'' if i.compared else ', no baseline'})</li>"
-        for k, i in enumerate(history.inspections)
-    )
-    table = (
-        "<table><thead><tr><th>object</th><th>measure</th>"
-        f"{heads}<th>trend</th></tr></thead><tbody>{''.join(body)}</tbody></table>"
-        if body
-        else "<p>Nothing was reported in any inspection.</p>"
-    )
-    style = (
-        "body{font-family:system-ui,sans-serif;margin:24px;color:#222}"
-        "table{border-collapse:collapse}th,td{border:1px solid #ccc;padding:3px 8px;"
-        "font-size:14px;text-align:left;vertical-align:middle}th{background:#f0f0f0}"
-    )
-    return (
-        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
-        f"<title>anomap site history</title><style>{style}</style></head><body>"
-        f"<h1>Site history</h1><ol>{insp}</ol>"
-        "<p>D: percentile distance to the baselines (seed 000 Eq. 8; in brackets less what "
-        "sampling alone gives), ΔT: relative temperature "
-        "change (Fig. 9), p: the change model's probability; [class]: reported there; "
-        f"map findings matched within {history.tolerance_m:.2f} m.</p>{table}</body></html>\n"
+        label = f"{t.kind} {t.key}" + (f" {t.name}" if t.name else "")
+        label += f" ({t.label})" if t.label else ""
+        series = [
+            {
+                "measure": f"{name} {unit}".strip(),
+                "cells": [
+                    _cell(p, name, v, first=s == 0) for p, v in zip(t.points, values, strict=True)
+                ],
+                "sparkline": sparkline(values),
+            }
+            for s, (name, unit, values) in enumerate(_series(t))
+        ]
+        tracks.append({"label": label, "series": series})
+    inspections = [
+        {
+            "name": i.out_dir.name,
+            "path": str(i.out_dir),
+            "recording": i.recording,
+            "start_ns": i.start_ns,
+            "compared": i.compared,
+        }
+        for i in history.inspections
+    ]
+    return render(
+        "history.html.j2",
+        inspections=inspections,
+        tolerance_m=f"{history.tolerance_m:.2f}",
+        tracks=tracks,
     )
 
 
@@ -456,7 +463,7 @@ def write_history(
 
     written = []
     if json_path is not None:
-        text = json.dumps(history_json(history), indent=1) + "\n"
+        text = json_text(history_json(history), indent=1)
         written.append(atomic_write_text(json_path, text))
     if html_path is not None:
         written.append(atomic_write_text(html_path, history_html(history, all_tracks=all_tracks)))

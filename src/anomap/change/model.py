@@ -1,4 +1,4 @@
-"""The fault classifier (seed 000 Sec. 2.3.1, Fig. 10, Sec. 3): an MLP on the feature vector.
+"""The fault classifier (STF-Inspector Sec. 2.3.1, Fig. 10, Sec. 3): an MLP on the feature vector.
 
 Two hidden layers of 32 ReLU units and two sigmoid outputs (deformation, leakage), BCE loss,
 Adam at a fixed learning rate of 0.001, full batch, 400 epochs, no early stopping. Here: one
@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 from anomap.change.config import ClassifierConfig, FeatureConfig
 from anomap.change.features import FeatureVector
 from anomap.errors import FormatError, InputError
+from anomap.io.jsonfile import write_json
 
 FloatArray = NDArray[np.float64]
 OUTPUTS: tuple[str, str] = ("deformation", "leakage")
@@ -185,7 +186,7 @@ def save_model(model: FaultModel, path: Path | str) -> tuple[Path, Path]:
     """Write the estimators (joblib) to ``path`` and the sidecar ``<path>.json``, atomically."""
     import joblib
 
-    from anomap.io.atomic import atomic_path, atomic_write_text
+    from anomap.io.atomic import atomic_path
 
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
@@ -199,7 +200,7 @@ def save_model(model: FaultModel, path: Path | str) -> tuple[Path, Path]:
         "config": model.config.model_dump(mode="json"),
         "metadata": model.metadata,
     }
-    atomic_write_text(side, json.dumps(sidecar, indent=2) + "\n")
+    write_json(side, sidecar)
     return p, side
 
 

@@ -1,6 +1,6 @@
 """Per-view change maps: each test capture against the nearest-pose capture of each baseline.
 
-Ours (seed 000 compares objects only, Sec. 2.3; its misses of Sec. 3.1 are small wet patches
+Ours (STF-Inspector compares objects only, Sec. 2.3; its misses of Sec. 3.1 are small wet patches
 and changes an object mean dilutes). The stop-and-capture recording sees the opening from the
 same 8 platform angles every inspection, so each test capture has a baseline capture that saw
 nearly the same view. The baseline capture's depth and thermal are reprojected into the test

@@ -1,4 +1,4 @@
-"""Object instance masks on the depth frame (seed 000 Sec. 2.3.1: SAM3 on the colour image).
+"""Object instance masks on the depth frame (STF-Inspector Sec. 2.3.1: SAM3 on the colour image).
 
 Three sources, one output (an (H, W) int32 instance mask on the capture's depth frame, 0 = none):
 

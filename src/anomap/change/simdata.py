@@ -1,6 +1,7 @@
-"""The seed-000 data collection protocol, reproduced with the simulator (``anomap change dataset``).
+"""The STF-Inspector data collection protocol, reproduced with the simulator
+(``anomap change dataset``).
 
-STF-Inspector (seed 000, Sec. 2.2) collects 127 samples of one plenum site, 58 for training and
+STF-Inspector (Sec. 2.2) collects 127 samples of one plenum site, 58 for training and
 69 for testing, each labelled with the multi-label vector (structure deformation, water
 leakage): classes 00 (normal), 10 (deformation: a steel element displaced by 10–20 mm or
 40–50 mm, or a foreign object such as an extra steel bar), 01 (leakage: partial wetting or
@@ -41,7 +42,6 @@ from __future__ import annotations
 import math
 import os
 import shutil
-import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -52,18 +52,19 @@ from typing import Any, Literal
 import numpy as np
 
 from anomap.errors import InputError
+from anomap.io.atomic import staging_dir
 
 Split = Literal["train", "test", "baseline"]
 ClassCode = Literal["00", "10", "01", "11"]
 ProgressCallback = Callable[[int, int | None], None]
 
-#: Seed 000 Tables 5–7: the test set's class counts (module docstring).
+#: STF-Inspector Tables 5–7: the test set's class counts (module docstring).
 SEED_TEST_COUNTS: Mapping[str, int] = {"00": 19, "10": 15, "01": 19, "11": 16}
 #: The training set (58 samples) in the test set's proportions.
 SEED_TRAIN_COUNTS: Mapping[str, int] = {"00": 16, "10": 13, "01": 16, "11": 13}
-#: Seed 000 Sec. 2.2: displaced steel (small 10–20 mm, large 40–50 mm), foreign objects.
+#: STF-Inspector Sec. 2.2: displaced steel (small 10–20 mm, large 40–50 mm), foreign objects.
 DEFORMATION_FAULTS: tuple[str, ...] = ("displacement_small", "displacement_large", "foreign_object")
-#: Seed 000 Sec. 2.2: localized partial wetting, complete surface saturation.
+#: STF-Inspector Sec. 2.2: localized partial wetting, complete surface saturation.
 LEAK_FAULTS: tuple[str, ...] = ("water_leak_partial", "water_leak_saturated")
 SCENE = "plenum"
 SAMPLE_FILE = "sample.yaml"
@@ -289,7 +290,7 @@ def _write_sample(root: str, record: dict[str, Any], sim: dict[str, Any]) -> tup
     )
     final = Path(root) / plan.name
     final.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{final.name}.partial-", dir=final.parent))
+    staging = staging_dir(final)
     try:
         config = SimConfig.model_validate(sim)
         # the engine's own planning: scene state, platform shifts and rig of this state
@@ -401,7 +402,7 @@ def make_change_dataset(
     workers: int = 2,
     progress: ProgressCallback | None = None,
 ) -> ChangeDataset:
-    """Simulate the seed-000 protocol into ``out_dir`` (module docstring) and return it.
+    """Simulate the STF-Inspector protocol into ``out_dir`` (module docstring) and return it.
 
     seed: the site (every inspection is of the same plenum); scale: image resolution factor
     (1: the seed's 1920×1080 colour, 640×480 depth, 160×120 thermal, Table 1); platform:
@@ -515,7 +516,7 @@ def make_change_dataset(
     dataset_yaml = save_yaml(
         root / "dataset.yaml",
         dataset_yaml_dict(plans),
-        header="# anomap change dataset (seed 000 Sec. 2.2); paths relative to this file",
+        header="# anomap change dataset (STF-Inspector Sec. 2.2); paths relative to this file",
     )
     return ChangeDataset(root, dataset_yaml, ordered)
 

@@ -1,6 +1,6 @@
 """Whole-site change maps between two aligned point clouds: C2C and M3C2.
 
-Seed 000 (Sec. 1) names the two point-cloud comparisons that structural change analysis uses
+STF-Inspector (Sec. 1) names the two point-cloud comparisons that structural change analysis uses
 once two clouds are aligned by ICP (Jafari et al. [38], Graves et al. [39]): Cloud-to-Cloud
 (C2C) and the Multiscale Model to Model Cloud Comparison (M3C2, Lague, Brodu & Leroux 2013,
 ISPRS J. 82:10–26). The seed itself compares object point clouds (Eq. 8, the other helper's

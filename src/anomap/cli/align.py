@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 from typing import Annotated
 
 import typer
+
+from anomap.cli.common import finite_float, guard_output
+from anomap.io.jsonfile import json_text
 
 
 def align(
@@ -25,7 +27,9 @@ def align(
     voxel: Annotated[
         float | None,
         typer.Option(
-            "--voxel", min=0.0, help="Coarse voxel in metres (default: from the maps' size)."
+            "--voxel",
+            help="Coarse voxel in metres (default: from the maps' size).",
+            parser=finite_float,
         ),
     ] = None,
     write_aligned: Annotated[
@@ -45,6 +49,8 @@ def align(
     if voxel is not None and voxel <= 0:
         msg = f"--voxel must be > 0 metres, got {voxel}"
         raise InputError(msg)
+    guard_output(out, inputs=[map_a, map_b, write_aligned], folder=False, what="transform")
+    guard_output(write_aligned, inputs=[map_a, map_b, out], folder=False, what="aligned map")
     if write_aligned is not None:
         format_for_path(write_aligned)  # an unknown extension fails before the work
     config = AlignConfig(voxel_size_m=voxel)
@@ -65,7 +71,7 @@ def align(
             **result.to_json(),
             "config": config.model_dump(mode="json"),
         }
-        sys.stdout.write(json.dumps(data, indent=2) + "\n")
+        sys.stdout.write(json_text(data))
         return
     with np.printoptions(precision=6, suppress=True):
         typer.echo(f"T_A_B (p_A = T_A_B @ p_B):\n{T}")

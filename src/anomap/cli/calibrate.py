@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from anomap.cli.common import RigOpt, progress_bar
+from anomap.cli.common import RigOpt, finite_float, guard_output, progress_bar
 
 app = typer.Typer(help="Calibrate sensors from a recording.", no_args_is_help=True)
 
@@ -25,7 +25,11 @@ def calibrate_thermal_offset(
     ] = "depth",
     distance: Annotated[
         float | None,
-        typer.Option("--distance", help="Target distance, m (instead of the depth camera)."),
+        typer.Option(
+            "--distance",
+            help="Target distance, m (instead of the depth camera).",
+            parser=finite_float,
+        ),
     ] = None,
     baseline: Annotated[
         str | None,
@@ -41,7 +45,7 @@ def calibrate_thermal_offset(
         str, typer.Option(help="How the target looks in colour: dark or bright.")
     ] = "dark",
 ) -> None:
-    """Estimate the thermal–colour pixel offset C (seed 000 Eq. 1–3) from a heated target
+    """Estimate the thermal–colour pixel offset C (STF-Inspector Eq. 1–3) from a heated target
     seen by both cameras, and write it to OUT."""
     from anomap.change.calibrate import calibrate_thermal_offset as calibrate
     from anomap.change.calibrate import write_offset_yaml
@@ -53,11 +57,12 @@ def calibrate_thermal_offset(
     if polarity not in ("dark", "bright"):
         msg = f"--polarity must be dark or bright, got {polarity!r}"
         raise InputError(msg)
+    guard_output(out, inputs=[recording, rig], folder=False, what="offset file")
     L = None
     if baseline is not None:
         try:
-            L = [float(x) for x in baseline.split(",")]
-        except ValueError as err:
+            L = [finite_float(x) for x in baseline.split(",")]
+        except (ValueError, typer.BadParameter) as err:
             msg = f"--baseline must be two numbers in m, e.g. 0.06,0, got {baseline!r}"
             raise InputError(msg) from err
         if len(L) != 2:

@@ -1,4 +1,4 @@
-"""``anomap change``: object-centric change detection against baselines (seed 000)."""
+"""``anomap change``: object-centric change detection against baselines (STF-Inspector)."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ from typing import Annotated, Any
 
 import typer
 
-from anomap.cli.common import StageProgress, progress_bar
+from anomap.cli.common import StageProgress, finite_float, guard_output, progress_bar
 
 app = typer.Typer(
-    help="Change detection against baseline inspections (STF-Inspector, seed 000): features, "
+    help="Change detection against baseline inspections (STF-Inspector): features, "
     "the MLP, the seed's evaluation tables.",
     no_args_is_help=True,
 )
@@ -36,9 +36,12 @@ def _setup(dataset: Path, out: Path | None, config: Path | None) -> tuple[Any, P
     from anomap.change.dataset import load_dataset
     from anomap.change.evaluate import load_change_config
 
+    work = out or (dataset.parent / "change_out")
+    # a cache of features and models, kept between runs: an interrupted run goes on
+    guard_output(work, inputs=[dataset, config], folder=True, what="working folder", resumable=True)
     ds = load_dataset(dataset)
     cfg = load_change_config(config)
-    return ds, out or (dataset.parent / "change_out"), cfg
+    return ds, work, cfg
 
 
 def features(dataset: DatasetArg, out: OutOpt = None, config: ConfigOpt = None) -> None:
@@ -130,15 +133,20 @@ def eval_(dataset: DatasetArg, out: OutOpt = None, config: ConfigOpt = None) -> 
 
 def dataset(
     out: Annotated[Path, typer.Argument(help="Dataset folder (resumed if it exists).")],
-    train: Annotated[int, typer.Option("--train", help="Training samples (seed 000: 58).")] = 58,
-    test: Annotated[int, typer.Option("--test", help="Test samples (seed 000: 69).")] = 69,
+    train: Annotated[
+        int, typer.Option("--train", help="Training samples (STF-Inspector: 58).")
+    ] = 58,
+    test: Annotated[int, typer.Option("--test", help="Test samples (STF-Inspector: 69).")] = 69,
     baselines: Annotated[
         int, typer.Option("--baselines", help="Fault-free baseline inspections ('normal i').")
     ] = 3,
     seed: Annotated[int, typer.Option(help="The site (every inspection is of one plenum).")] = 0,
     scale: Annotated[
         float,
-        typer.Option(help="Image resolution factor in (0, 1]; 1 = the seed's sensor sizes."),
+        typer.Option(
+            help="Image resolution factor in (0, 1]; 1 = the seed's sensor sizes.",
+            parser=finite_float,
+        ),
     ] = 1.0,
     fmt: Annotated[
         str, typer.Option("--format", help="ros2-sqlite3 (default), ros1, ros2-mcap, folder.")
@@ -147,14 +155,16 @@ def dataset(
         int | None, typer.Option(help="Capture angles of the rotation platform (default 8).")
     ] = None,
     dwell: Annotated[
-        float | None, typer.Option(help="Seconds stopped at each angle (default 2).")
+        float | None,
+        typer.Option(help="Seconds stopped at each angle (default 2).", parser=finite_float),
     ] = None,
     workers: Annotated[int, typer.Option(help="Processes, one core each.")] = 2,
 ) -> None:
-    """Simulate the seed-000 protocol into OUT: baselines/, samples/ (classes 00/10/01/11) and,
+    """Simulate the STF-Inspector protocol into OUT: baselines/, samples/ (classes 00/10/01/11) and,
     once all are complete, OUT/dataset.yaml. Rerun to resume an interrupted run."""
     from anomap.change.simdata import make_change_dataset
 
+    guard_output(out, inputs=[], folder=True, what="dataset folder", resumable=True)
     platform: dict[str, float | int] = {}
     if angles is not None:
         platform["captures_per_point"] = angles
@@ -185,14 +195,21 @@ def sitemap(
         str, typer.Option(help="M3C2 normal scale(s) D, diameters in m, comma-separated.")
     ] = "0.1,0.2,0.4",
     projection_scale: Annotated[
-        float, typer.Option(help="M3C2 projection scale d (cylinder diameter), m.")
+        float,
+        typer.Option(help="M3C2 projection scale d (cylinder diameter), m.", parser=finite_float),
     ] = 0.1,
-    max_depth: Annotated[float, typer.Option(help="M3C2 cylinder half length, m.")] = 0.25,
+    max_depth: Annotated[
+        float, typer.Option(help="M3C2 cylinder half length, m.", parser=finite_float)
+    ] = 0.25,
     registration_error: Annotated[
-        float, typer.Option(help="Alignment error added to the level of detection, m.")
+        float,
+        typer.Option(
+            help="Alignment error added to the level of detection, m.", parser=finite_float
+        ),
     ] = 0.0,
     core_spacing: Annotated[
-        float, typer.Option(help="Core point spacing, m (0: every compared point).")
+        float,
+        typer.Option(help="Core point spacing, m (0: every compared point).", parser=finite_float),
     ] = 0.0,
 ) -> None:
     """Write the C2C and M3C2 change map of COMPARED against REFERENCE (fields c2c_m, m3c2_m,
@@ -201,9 +218,10 @@ def sitemap(
     from anomap.errors import InputError
     from anomap.io.pointcloud import read_point_cloud
 
+    guard_output(out, inputs=[reference, compared], folder=False, what="change map")
     try:
-        scales = [float(s) for s in normal_scales.split(",") if s.strip()]
-    except ValueError as err:
+        scales = [finite_float(s) for s in normal_scales.split(",") if s.strip()]
+    except (ValueError, typer.BadParameter) as err:
         msg = f"--normal-scales must be numbers in m separated by commas, got {normal_scales!r}"
         raise InputError(msg) from err
     cloud = site_change_map(

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
@@ -131,3 +132,36 @@ class StageProgress:
         self._stack.close()
         self._stack = contextlib.ExitStack()
         self._update = None
+
+
+def finite_float(text: str) -> float:
+    """A float option's parser: NaN and ±inf are refused where a finite number is meant
+    (``--voxel nan`` is a usage error, not a silent NaN in the results)."""
+    try:
+        value = float(text)
+    except ValueError:
+        msg = f"{text!r} is not a number"
+        raise typer.BadParameter(msg) from None
+    if not math.isfinite(value):
+        msg = f"{text!r} is not a finite number"
+        raise typer.BadParameter(msg)
+    return value
+
+
+def guard_output(
+    out: Path | None,
+    *,
+    inputs: Iterable[Path | None],
+    folder: bool,
+    what: str = "output",
+    resumable: bool = False,
+) -> None:
+    """Before any work: refuse an output that is an input, lies inside one or cannot be written
+    (io/outputs.py), and name it for the message an interrupt prints."""
+    from anomap.cli.signals import announce_output
+    from anomap.io.outputs import check_output
+
+    if out is None:
+        return
+    check_output(out, inputs=inputs, folder=folder, what=what)
+    announce_output(out, resumable=resumable)

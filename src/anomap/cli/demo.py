@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from anomap.cli.common import progress_bar
+from anomap.cli.common import finite_float, guard_output, progress_bar
 
 
 def demo(
@@ -21,10 +21,14 @@ def demo(
         int, typer.Option(help="Simulator seed; the same seed gives the same data.")
     ] = 0,
     duration: Annotated[
-        float, typer.Option("--duration", help="Seconds of recording to simulate.")
+        float,
+        typer.Option("--duration", help="Seconds of recording to simulate.", parser=finite_float),
     ] = 40.0,
     scale: Annotated[
-        float, typer.Option("--scale", help="Image resolution factor (0-1], for quick runs.")
+        float,
+        typer.Option(
+            "--scale", help="Image resolution factor (0-1], for quick runs.", parser=finite_float
+        ),
     ] = 0.5,
 ) -> None:
     """Simulate the machine room (a quadruped with LiDAR, thermal and acoustic cameras), then
@@ -32,6 +36,7 @@ def demo(
     from anomap.cli.common import StageProgress
     from anomap.demo import run_demo
 
+    guard_output(out, inputs=[], folder=True)
     stages = StageProgress()
     try:
         with progress_bar("simulating") as progress:

@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from anomap.cli.common import finite_float, guard_output
+
 
 def history(
     inspections: Annotated[
@@ -20,7 +22,9 @@ def history(
     tolerance_m: Annotated[
         float,
         typer.Option(
-            "--tolerance-m", help="Map findings of different inspections within this are one place."
+            "--tolerance-m",
+            help="Map findings of different inspections within this are one place.",
+            parser=finite_float,
         ),
     ] = 0.25,
     all_objects: Annotated[
@@ -40,6 +44,10 @@ def history(
     if tolerance_m <= 0:
         msg = f"--tolerance-m must be > 0 metres, got {tolerance_m}"
         raise InputError(msg)
+    if out is not None:
+        html_out = out if out.suffix == ".html" else out / "history.html"
+        guard_output(html_out, inputs=inspections, folder=False, what="history page")
+        guard_output(html_out.with_suffix(".json"), inputs=inspections, folder=False)
     result = site_history(inspections, tolerance_m=tolerance_m)
     table = Table(title=f"site history: {len(result.inspections)} inspections")
     table.add_column("object")

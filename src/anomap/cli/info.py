@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 from typing import Annotated, Any
@@ -10,6 +9,7 @@ from typing import Annotated, Any
 import typer
 
 from anomap.cli.common import print_warning, progress_bar
+from anomap.io.jsonfile import json_text
 
 
 def info(
@@ -34,7 +34,7 @@ def info(
     with progress_bar("scanning") as progress:
         report = describe_path(recording, rig_path=rig, progress=progress)
     if as_json:
-        sys.stdout.write(json.dumps(report.to_json(), indent=2) + "\n")
+        sys.stdout.write(json_text(report.to_json()))
     else:
         _print_report(report)
     errors = report.errors()
@@ -104,8 +104,7 @@ def _print_report(report: Any) -> None:
         for p in rig["problems"]:
             style = "red" if p["severity"] == "error" else "yellow"
             console.print(f"[{style}]{p['severity']}[/]: {p['message']}")
-    if data["damage"]:
-        console.print(f"[yellow]damaged[/]: {report.damage_line()}")
+    # a damaged recording is said once, by the warning after the report
 
 
 __all__ = ["info"]

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from anomap.cli.common import RecordingArg, RigOpt, StageProgress, read_settings
+from anomap.cli.common import RecordingArg, RigOpt, StageProgress, guard_output, read_settings
 
 
 def inspect(
@@ -80,6 +80,8 @@ def inspect(
     from anomap.errors import InputError
     from anomap.pipeline import InspectConfig, run_inspection
 
+    inputs = [recording, rig, config, masks, model, change_model, *(baseline or [])]
+    guard_output(out, inputs=inputs, folder=True)
     data, source = read_settings(config, what="inspection", default_source="anomap inspect")
     chosen = [(k, v) for k, v in (("masks", masks), ("model", model), ("detect", detect)) if v]
     if len(chosen) > 1:

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from anomap.cli.common import RecordingArg, RigOpt, progress_bar
+from anomap.cli.common import RecordingArg, RigOpt, finite_float, guard_output, progress_bar
 
 
 def keyframes(
@@ -29,20 +29,27 @@ def keyframes(
         typer.Option("--camera", help="Rig camera (default: the first rgb, else thermal)."),
     ] = None,
     min_translation_m: Annotated[
-        float, typer.Option("--min-translation-m", help="A keyframe per this much motion.")
+        float,
+        typer.Option(
+            "--min-translation-m", help="A keyframe per this much motion.", parser=finite_float
+        ),
     ] = 1.0,
     min_rotation_deg: Annotated[
-        float, typer.Option("--min-rotation-deg", help="... or per this much turning.")
+        float,
+        typer.Option(
+            "--min-rotation-deg", help="... or per this much turning.", parser=finite_float
+        ),
     ] = 30.0,
     max_rotation_rate_deg_s: Annotated[
         float | None,
         typer.Option(
             "--max-rotation-rate-deg-s",
             help="Skip frames turning faster (motion blur); 0: no limit.",
+            parser=finite_float,
         ),
     ] = 5.0,
 ) -> None:
-    """Select keyframes (seed 003 Sec. 3.2.1: motion since the last one, rotation-rate limit;
+    """Select keyframes (Charron et al. Sec. 3.2.1: motion since the last one, rotation-rate limit;
     defaults: the seed authors' example) and write them to label, e.g. with SAM; bring the
     masks back with `anomap inspect --masks OUT_MASKS`."""
     from anomap.config.loading import load_model
@@ -50,6 +57,7 @@ def keyframes(
     from anomap.keyframes_export import export_keyframes
     from anomap.labeling.config import KeyframeConfig
 
+    guard_output(out, inputs=[recording, rig, trajectory], folder=True)
     rate = max_rotation_rate_deg_s or None  # 0: no limit
     cfg = load_model(
         KeyframeConfig,

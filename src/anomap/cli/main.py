@@ -24,6 +24,13 @@ from anomap.cli import rig as rig_cmd
 from anomap.cli import sim as sim_cmd
 from anomap.cli import thermal as thermal_cmd
 from anomap.cli.common import STATE, print_error, print_warning
+from anomap.cli.signals import (
+    Interrupted,
+    interrupted_exit_code,
+    interrupted_message,
+    interrupts_as_exceptions,
+    received_signal,
+)
 
 app = typer.Typer(
     name="anomap",
@@ -87,14 +94,16 @@ def _show_warning(
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: run the CLI and turn anomap errors into exit code 2."""
+    """Entry point: run the CLI; bad input and usage errors are one line and exit code 2."""
     from anomap.errors import AnomapError
 
     warnings.showwarning = _show_warning
     # library warnings are one line each; repeats of the same warning add nothing
     warnings.simplefilter("default")
     try:
-        app(args=argv, standalone_mode=False)
+        with interrupts_as_exceptions():
+            # typer turns Ctrl-C into a returned 130 (and ctx.exit(n) into n) in this mode
+            returned = app(args=argv, standalone_mode=False)
     except AnomapError as err:
         if STATE.debug:
             raise
@@ -102,25 +111,57 @@ def main(argv: list[str] | None = None) -> int:
         return err.exit_code
     except typer.Exit as err:
         return int(err.exit_code or 0)
-    except typer.Abort:
-        print_error("aborted")
-        return 130
-    except KeyboardInterrupt:
-        print_error("interrupted; outputs already written are complete, rerun to finish")
-        return 130
-    except Exception as err:  # click's usage errors
-        import click
-
-        if isinstance(err, click.ClickException):
-            err.show()
-            return err.exit_code
+    except (typer.Abort, KeyboardInterrupt, Interrupted) as err:
+        print_error(interrupted_message(err))
+        return interrupted_exit_code(err)
+    except Exception as err:
+        if received_signal() is not None and not STATE.debug:
+            # an interrupt inside a C extension's import surfaces as that import's error
+            print_error(interrupted_message())
+            return interrupted_exit_code()
+        if _is_usage_error(err):
+            _print_usage_error(err)
+            return 2
         if STATE.debug:
             raise
+        # one line even for exceptions whose text spans many (pydantic's, numpy's)
+        text = " ".join(str(err).split())
+        text = text if len(text) <= 300 else text[:297] + "..."
         print_error(
-            f"internal error: {type(err).__name__}: {err} (rerun with --debug and report it)"
+            f"internal error: {type(err).__name__}: {text} (rerun with --debug and report it)"
         )
         return 1
-    return 0
+    if received_signal() is not None:
+        print_error(interrupted_message())
+        return interrupted_exit_code()
+    return returned if isinstance(returned, int) else 0
+
+
+def _click_exception_type() -> type[Exception]:
+    """click's ClickException, wherever this typer keeps it (typer >= 0.20 vendors click)."""
+    for cls in typer.BadParameter.__mro__:
+        if cls.__name__ == "ClickException":
+            return cls
+    return typer.BadParameter.__mro__[1]  # pragma: no cover
+
+
+def _is_usage_error(err: Exception) -> bool:
+    return isinstance(err, _click_exception_type())
+
+
+def _print_usage_error(err: Exception) -> None:
+    """One line: click's message and where the command's help is (never its multi-line usage)."""
+    ctx = getattr(err, "ctx", None)
+    command = getattr(ctx, "command_path", "anomap") if ctx is not None else "anomap"
+    if type(err).__name__ == "NoArgsIsHelpError":
+        # the help is what a bare command asks for: on stdout, then the one-line reason
+        sys.stdout.write(ctx.get_help() + "\n" if ctx is not None else "")
+        print_error(f"missing a command: pick one of those above (`{command} --help`)")
+        return
+    format_message = getattr(err, "format_message", None)
+    text = format_message() if callable(format_message) else str(err)
+    text = " ".join(str(text).split())
+    print_error(f"{text} (see `{command} --help`)")
 
 
 if __name__ == "__main__":

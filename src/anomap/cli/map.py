@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from anomap.cli.common import RecordingArg, RigOpt, StageProgress, read_settings
+from anomap.cli.common import RecordingArg, RigOpt, StageProgress, guard_output, read_settings
 
 
 def map_(
@@ -47,6 +47,7 @@ def map_(
     from anomap.mapping.config import MapJobConfig
     from anomap.mapping.run import run_mapping
 
+    guard_output(out, inputs=[recording, rig, truth, config], folder=True)
     data, source = read_settings(config, what="mapping", default_source="anomap map")
     if poses != "auto" or "poses" not in data:
         data["poses"] = poses  # an explicit --poses wins over the file's

@@ -1,14 +1,16 @@
-"""``anomap repeat``: how repeatable the findings of repeated runs of one route are (seed 001
+"""``anomap repeat``: how repeatable the findings of repeated runs of one route are (TA-Mapping
 Sec. 5.4)."""
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 from typing import Annotated
 
 import typer
+
+from anomap.cli.common import finite_float, guard_output
+from anomap.io.jsonfile import json_text, write_json
 
 
 def repeat(
@@ -25,6 +27,7 @@ def repeat(
             "--radius-m",
             help="Findings of different runs closer than this (centers, m) are one place "
             "(default 0.5).",
+            parser=finite_float,
         ),
     ] = None,
     as_json: Annotated[
@@ -41,7 +44,6 @@ def repeat(
     from anomap.fusion.config import RepeatConfig
     from anomap.fusion.findings import Finding
     from anomap.fusion.repeat import format_repeat_table, repeatability
-    from anomap.io.atomic import atomic_write_text
     from anomap.io.findings import read_findings
 
     if len(inspections) < 2:
@@ -50,6 +52,7 @@ def repeat(
     if radius_m is not None and radius_m <= 0:
         msg = f"--radius-m must be > 0 metres, got {radius_m}"
         raise InputError(msg)
+    guard_output(out, inputs=inspections, folder=False, what="report")
     config = RepeatConfig() if radius_m is None else RepeatConfig(association_radius_m=radius_m)
     docs = [read_findings(p) for p in inspections]
     runs = [[Finding.from_json(d) for d in doc.findings] for doc in docs]
@@ -58,8 +61,8 @@ def repeat(
     )
     data = report.to_json()
     if out is not None:
-        atomic_write_text(out, json.dumps(data, indent=2) + "\n")
+        write_json(out, data)
     if as_json:
-        sys.stdout.write(json.dumps(data, indent=2) + "\n")
+        sys.stdout.write(json_text(data))
     else:
         sys.stdout.write(format_repeat_table(report))

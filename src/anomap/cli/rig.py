@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from anomap.cli.common import guard_output
+
 app = typer.Typer(
     help="Rig files: which sensor is on which topic, units, calibration.", no_args_is_help=True
 )
@@ -25,6 +27,7 @@ def init(
     from anomap.io.recording import open_recording
     from anomap.io.rig_draft import draft_rig
 
+    guard_output(out, inputs=[recording], folder=False, what="rig file")
     if out.exists() and not force:
         msg = f"{out} exists; pass --force to overwrite it or --out to write elsewhere"
         raise InputError(msg)

@@ -7,7 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
-from anomap.cli.common import progress_bar
+from anomap.cli.common import finite_float, guard_output, progress_bar
 
 
 def sim(
@@ -36,10 +36,14 @@ def sim(
         typer.Option(
             "--duration",
             help="Seconds to record (default: the scene's default run, else the whole route).",
+            parser=finite_float,
         ),
     ] = None,
     scale: Annotated[
-        float, typer.Option(help="Image resolution factor in (0, 1], for quick runs.")
+        float,
+        typer.Option(
+            help="Image resolution factor in (0, 1], for quick runs.", parser=finite_float
+        ),
     ] = 1.0,
     platform: Annotated[
         str | None,
@@ -76,6 +80,7 @@ def sim(
     if sensors is not None:
         data["sensors"] = _split(sensors)
     config = load_model(SimConfig, data, source="anomap sim", error=InputError)
+    guard_output(out, inputs=[], folder=True)
     with progress_bar("simulating") as progress:
         result = simulate(config, out, progress=progress, overwrite=overwrite)
     for line in result.lines():

@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from anomap.cli.common import finite_float, guard_output
+
 
 def thermal(
     file: Annotated[
@@ -21,27 +23,39 @@ def thermal(
         typer.Option("--out", "-o", help="Write °C here: .tiff (float32) or .csv."),
     ] = None,
     emissivity: Annotated[
-        float | None, typer.Option("--emissivity", help="Object emissivity (0, 1].")
+        float | None,
+        typer.Option("--emissivity", help="Object emissivity (0, 1].", parser=finite_float),
     ] = None,
     reflected_temp_c: Annotated[
         float | None,
-        typer.Option("--reflected-temp-c", help="Reflected apparent temperature, °C."),
+        typer.Option(
+            "--reflected-temp-c", help="Reflected apparent temperature, °C.", parser=finite_float
+        ),
     ] = None,
     distance_m: Annotated[
-        float | None, typer.Option("--distance-m", help="Object distance, m.")
+        float | None, typer.Option("--distance-m", help="Object distance, m.", parser=finite_float)
     ] = None,
     humidity: Annotated[
-        float | None, typer.Option("--humidity", help="Relative humidity, % (0-100).")
+        float | None,
+        typer.Option("--humidity", help="Relative humidity, % (0-100).", parser=finite_float),
     ] = None,
     atmospheric_temp_c: Annotated[
-        float | None, typer.Option("--atmospheric-temp-c", help="Air temperature, °C.")
+        float | None,
+        typer.Option("--atmospheric-temp-c", help="Air temperature, °C.", parser=finite_float),
     ] = None,
     window_temp_c: Annotated[
-        float | None, typer.Option("--window-temp-c", help="External IR window temperature, °C.")
+        float | None,
+        typer.Option(
+            "--window-temp-c", help="External IR window temperature, °C.", parser=finite_float
+        ),
     ] = None,
     window_transmission: Annotated[
         float | None,
-        typer.Option("--window-transmission", help="External IR window transmission (0, 1]."),
+        typer.Option(
+            "--window-transmission",
+            help="External IR window transmission (0, 1].",
+            parser=finite_float,
+        ),
     ] = None,
     palette: Annotated[
         str | None,
@@ -52,10 +66,16 @@ def thermal(
         ),
     ] = None,
     t_min_c: Annotated[
-        float | None, typer.Option("--t-min-c", help="Palette scale: the coldest colour, °C.")
+        float | None,
+        typer.Option(
+            "--t-min-c", help="Palette scale: the coldest colour, °C.", parser=finite_float
+        ),
     ] = None,
     t_max_c: Annotated[
-        float | None, typer.Option("--t-max-c", help="Palette scale: the hottest colour, °C.")
+        float | None,
+        typer.Option(
+            "--t-max-c", help="Palette scale: the hottest colour, °C.", parser=finite_float
+        ),
     ] = None,
     kelvin: Annotated[
         bool, typer.Option("--kelvin", help="Float TIFF/CSV values are kelvin, not °C.")
@@ -64,7 +84,7 @@ def thermal(
         Path | None,
         typer.Option(
             "--defects",
-            help="Segment thermal defects (seed 002: Otsu, sliding windows, Canny; hot and "
+            help="Segment thermal defects (IR-SfM: Otsu, sliding windows, Canny; hot and "
             "cold) and write them here as JSON (contours in pixels, °C, contrast).",
         ),
     ] = None,
@@ -102,6 +122,10 @@ def thermal(
     if any(v is not None for v in palette_opts) and None in palette_opts:
         msg = "a palette image needs all of --palette, --t-min-c and --t-max-c"
         raise InputError(msg)
+    outputs = {"temperature image": out, "defects file": defects, "overlay": overlay}
+    for what, path in outputs.items():
+        others = [p for p in outputs.values() if p is not path]
+        guard_output(path, inputs=[file, visible, homography, *others], folder=False, what=what)
     fmt = temperature_format_for_path(out) if out is not None else None
     overrides = ThermalOverrides(
         emissivity=emissivity,

@@ -96,32 +96,108 @@ def describe_validation_error(err: ValidationError, *, model: type[BaseModel], s
     return f"{source}: {problems[0]}{more}"
 
 
-def parse_yaml(text: str) -> Any:
+_BaseLoader: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+class DuplicateKeyError(yaml.constructor.ConstructorError):
+    """A mapping names one key more than once (``problem`` says which, where)."""
+
+
+class _UniqueKeyLoader(_BaseLoader):  # type: ignore[misc]  # libyaml loader, untyped
+    """The safe loader, but a key given twice in one mapping is an error: plain YAML lets the
+    last one win, so a second ``lidar:`` would silently replace the first sensor."""
+
+    def construct_document(self, node: yaml.Node) -> Any:
+        self._root = node
+        return super().construct_document(node)
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> Any:
+        lines: dict[Any, list[int]] = {}
+        for key_node, _ in node.value:
+            # merged keys (``<<: *base``) may be overridden on purpose; only explicit keys count
+            if not isinstance(key_node, yaml.ScalarNode) or key_node.tag.endswith(":merge"):
+                continue
+            key = self.construct_object(key_node, deep=deep)
+            lines.setdefault(key, []).append(key_node.start_mark.line + 1)
+        for key, at in lines.items():
+            if len(at) > 1:
+                times = "twice" if len(at) == 2 else f"{len(at)} times"
+                listed = "lines " + ", ".join(map(str, at[:-1])) + f" and {at[-1]}"
+                if len(set(at)) == 1:  # a flow mapping, ``{a: 1, a: 2}``
+                    listed = ("both" if len(at) == 2 else "all") + f" on line {at[0]}"
+                where = _node_path(self._root, node)
+                place = f"in {where!r}" if where else "at the top level"
+                problem = f"key {key!r} appears {times} ({listed}) {place}; keep one"
+                raise DuplicateKeyError(None, None, problem, node.start_mark)
+        return super().construct_mapping(node, deep=deep)
+
+
+def _node_path(root: yaml.Node, target: yaml.Node) -> str:
+    """``sensors.lidar``: the keys from ``root`` down to ``target`` (only looked up on error)."""
+    stack: list[tuple[yaml.Node, tuple[str, ...]]] = [(root, ())]
+    seen: set[int] = set()
+    while stack:
+        node, path = stack.pop()
+        if node is target:
+            return ".".join(path)
+        if id(node) in seen:  # aliases can make the tree a graph
+            continue
+        seen.add(id(node))
+        if isinstance(node, yaml.MappingNode):
+            stack.extend((v, (*path, str(k.value))) for k, v in node.value)
+        elif isinstance(node, yaml.SequenceNode):
+            stack.extend((v, (*path, str(i))) for i, v in enumerate(node.value))
+    return ""
+
+
+def parse_yaml(text: str, *, source: str = "YAML", unique_keys: bool = True) -> Any:
     """``yaml.safe_load`` through libyaml when PyYAML was built with it (about 10x faster on
-    the metadata and rig files read per recording); raises yaml.YAMLError like it."""
-    return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+    the metadata and rig files read per recording); raises yaml.YAMLError like it.
+
+    A key given twice in one mapping raises an InputError naming ``source``, both lines and the
+    mapping, unless ``unique_keys`` is off (for files other tools write, such as rosbag2's
+    metadata.yaml, which anomap reads but the user does not edit).
+    """
+    if not unique_keys:
+        return yaml.load(text, Loader=_BaseLoader)
+    try:
+        return yaml.load(text, Loader=_UniqueKeyLoader)
+    except DuplicateKeyError as err:
+        msg = f"{source}: {err.problem}"
+        raise InputError(msg) from err
 
 
-def read_yaml(path: Path) -> Any:
-    """Parse a YAML file, with an InputError naming the file and line on failure."""
+def yaml_error_text(err: yaml.YAMLError) -> str:
+    """Where and what a YAML parse error is, in one line to follow "invalid YAML":
+    `` at line L, column C: problem`` (or ``: problem`` without a position). PyYAML's own text
+    spans several lines and names an ``<unicode string>`` instead of the file."""
+    mark = getattr(err, "problem_mark", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+    problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+    return f"{where}: {problem}"
+
+
+def read_yaml(path: Path, *, max_bytes: int | None = None) -> Any:
+    """Parse a YAML file, with an InputError naming the file and line on failure.
+
+    A file larger than ``max_bytes`` (None: :data:`anomap.inputs.MAX_YAML_BYTES`, 4 MiB) or not
+    a regular file (a device, a FIFO) is refused before it is read."""
+    from anomap.inputs import MAX_YAML_BYTES, check_input_file
+
     if not path.exists():
         msg = f"{path} does not exist; check the path"
         raise InputError(msg)
-    if not path.is_file():
-        msg = f"{path} is not a file"
-        raise InputError(msg)
+    limit = MAX_YAML_BYTES if max_bytes is None else max_bytes
+    check_input_file(path, what="YAML file", max_bytes=limit)
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
         msg = f"cannot read {path}: {err}"
         raise InputError(msg) from err
     try:
-        return parse_yaml(text)
+        return parse_yaml(text, source=str(path))
     except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
-        msg = f"{path}: invalid YAML{where}: {problem}"
+        msg = f"{path}: invalid YAML{yaml_error_text(err)}"
         raise InputError(msg) from err
 
 

@@ -56,9 +56,13 @@ ENCODINGS_BY_UNITS: dict[str, tuple[str, ...]] = {
     "m": ("32FC1", "64FC1"),
 }
 
+#: The most sensors a rig may name. Robots carry tens; a rig of a million generated sensors
+#: would take hours to check against a recording, so it is refused up front.
+MAX_RIG_SENSORS = 1000
+
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class PinholeIntrinsics(_Strict):
@@ -78,7 +82,7 @@ class PinholeIntrinsics(_Strict):
 class FovIntrinsics(_Strict):
     """A distortion-free camera given by its field of view.
 
-    K follows the thermal/acoustic mapping seed (001), Eq. 4: ``fx = width / (2 tan(hFOV/2))``,
+    K follows TA-Mapping, Eq. 4: ``fx = width / (2 tan(hFOV/2))``,
     ``cx = width / 2``, and likewise for y.
     """
 
@@ -205,6 +209,28 @@ class Rig(_Strict):
 
     base_frame: str = "base_link"
     sensors: dict[str, Sensor]
+
+    @field_validator("base_frame")
+    @classmethod
+    def _named_base_frame(cls, frame: str) -> str:
+        # an empty frame matches no /tf_static parent, and the error would then blame the
+        # publisher of the transforms rather than this key
+        if not frame.strip():
+            msg = f"base_frame {frame!r} is empty; name the robot body frame, e.g. base_link"
+            raise ValueError(msg)
+        return frame
+
+    @field_validator("sensors", mode="before")
+    @classmethod
+    def _not_too_many(cls, sensors: Any) -> Any:
+        # counted before each sensor is validated: that is where the time goes
+        if isinstance(sensors, dict) and len(sensors) > MAX_RIG_SENSORS:
+            msg = (
+                f"the rig names {len(sensors)} sensors, more than the {MAX_RIG_SENSORS} anomap "
+                "handles; is it the right file? (a rig lists the sensors of one robot)"
+            )
+            raise ValueError(msg)
+        return sensors
 
     @field_validator("sensors")
     @classmethod

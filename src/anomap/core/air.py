@@ -1,7 +1,7 @@
 """Humid air: the wet-bulb temperature, the coldest a wet surface gets by evaporation.
 
 Shared by the simulator (how cold a wetted member of the plenum becomes) and the change
-detection (below how much thermal contrast a leak cannot be told from dry: the seed-000
+detection (below how much thermal contrast a leak cannot be told from dry: the STF-Inspector
 "undecidable" outcome).
 """
 
@@ -18,7 +18,7 @@ def wet_bulb_c(temperature_c: float, humidity: float) -> float:
     -20-50 °C, within 0.3 °C. Humidity is clipped to that range."""
     t = float(temperature_c)
     rh = 100.0 * float(np.clip(humidity, 0.05, 0.99))
-    return (
+    return float(
         t * math.atan(0.151977 * math.sqrt(rh + 8.313659))
         + math.atan(t + rh)
         - math.atan(rh - 1.676331)

@@ -3,7 +3,7 @@
 The optical frame is x right, y down, z forward (REP 103). Pixel coordinates follow OpenCV: the
 centre of the top-left pixel is (0, 0), so pixel ``(col, row)`` covers
 ``u in [col - 0.5, col + 0.5)``; a projected point lies inside the image when
-``-0.5 <= u < width - 0.5`` and ``-0.5 <= v < height - 0.5`` (seed 001 Eq. 5), and its pixel
+``-0.5 <= u < width - 0.5`` and ``-0.5 <= v < height - 0.5`` (TA-Mapping Eq. 5), and its pixel
 index is ``floor(uv + 0.5)``.
 
 Every model has ``project(points_cam) -> (uv, valid)`` and ``unproject(uv) -> (rays, valid)``,
@@ -304,7 +304,7 @@ class PinholeCamera:
     def from_fov(
         cls, width: int, height: int, *, hfov_deg: float, vfov_deg: float
     ) -> PinholeCamera:
-        """Ideal pinhole from the fields of view, seed 001 Eq. 4.
+        """Ideal pinhole from the fields of view, TA-Mapping Eq. 4.
 
         ``fx = width / (2 tan(hfov/2))``, ``cx = width / 2``, likewise fy, cy from height and
         vfov; no distortion. Used for thermal and acoustic cameras that state only a FOV.

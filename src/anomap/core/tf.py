@@ -7,7 +7,7 @@ path, composing the edges and inverting those walked against their direction.
 
 Dynamic edges are interpolated at the stamp (linear translation, SLERP rotation, see
 :func:`anomap.core.transforms.interpolate_T`). Unlike tf2, which refuses any extrapolation, a
-stamp up to ``extrapolation_ns`` (default 0.05 s, seed 001's sync tolerance: data that close in
+stamp up to ``extrapolation_ns`` (default 0.05 s, TA-Mapping's sync tolerance: data that close in
 time counts as simultaneous) before the first or after the last sample takes that end sample
 (clamped, not extrapolated); further out is a CalibrationError. Each dynamic edge keeps its
 samples in numpy arrays that grow geometrically, not one Python object per message, and can be
@@ -410,7 +410,8 @@ class TfTree:
             stamp_ns = self.latest_common_stamp_ns(target_frame, source_frame) or 0
         T, ok = self.lookup_many(target_frame, source_frame, np.array([stamp_ns], dtype=np.int64))
         if bool(ok[0]):
-            return T[0]
+            result: FloatArray = T[0]
+            return result
         target = normalize_frame(target_frame)
         source = normalize_frame(source_frame)
         spans = []

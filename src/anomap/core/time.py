@@ -18,7 +18,7 @@ NS_PER_S = 1_000_000_000
 
 DEFAULT_SYNC_TOLERANCE_NS = 50_000_000
 """Two sensor frames count as simultaneous when their stamps differ by at most 0.05 s
-(seed 001, Sec. 4: "Given the time acquisition difference lower than 0.05 s, the data is
+(TA-Mapping, Sec. 4: "Given the time acquisition difference lower than 0.05 s, the data is
 considered to be gathered at the same time")."""
 
 
@@ -109,7 +109,7 @@ def associate_nearest(
     """For every query stamp, the reference stamp nearest in time.
 
     query_ns: (M,) int64, any order. ref_ns: (N,) int64, sorted ascending (repeats allowed).
-    tolerance_ns: largest accepted ``|query - ref|``, inclusive; the default is seed 001's
+    tolerance_ns: largest accepted ``|query - ref|``, inclusive; the default is TA-Mapping's
         0.05 s (at ns resolution "lower than" and "at most" differ by one nanosecond).
     Returns ``index: (M,) int64`` of the nearest reference (the earlier one on a tie; still set
     when too far, so callers can report the gap; -1 only when ``ref_ns`` is empty) and

@@ -2,22 +2,24 @@
 
 Two detectors, one model each:
 
-- :class:`ThermalSegmentationConfig`: seed 002 (IR-SfM, Puliti et al. 2021) Sec. 3.2 and 4.3,
+- :class:`ThermalSegmentationConfig`: IR-SfM (Puliti et al. 2021) Sec. 3.2 and 4.3,
   Fig. 6 steps 5-9: Otsu background removal, a sliding temperature window over
   [mu - 1 sigma, mu + 2 sigma] of the foreground, Canny edges, closed contours of the defects.
-- :class:`ThermalSpotConfig`: hot and cold spots by their contrast to a surrounding ring (seed
-  000, STF-Inspector, Fig. 9: "compares the mean thermal value of the object and its
-  peripheral area"; the same ring rule as the map-level warnings of seed 001 in
-  ``anomap.fusion.alarms``), absolute or relative to the ambient temperature.
+- :class:`ThermalSpotConfig`: hot and cold spots by their contrast to a surrounding ring
+  (STF-Inspector, Fig. 9: "compares the mean thermal value of the object and its peripheral area";
+  the same ring rule as the map-level warnings of TA-Mapping in ``anomap.fusion.alarms``), absolute
+  or relative to the ambient temperature.
 
-Values the seeds do not give are marked "ours", with why.
+Values the papers do not give are marked "ours", with why.
 """
 
 from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
+
+from anomap.config.base import StageModel
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
@@ -30,16 +32,12 @@ ContrastMode = Literal["absolute", "relative"]
 NestedMode = Literal["keep", "outer"]
 
 
-class _Stage(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
-
-
-class ThermalSegmentationConfig(_Stage):
-    """Seed 002 Sec. 3.2: thermogram -> Otsu foreground -> sliding temperature windows ->
+class ThermalSegmentationConfig(StageModel):
+    """IR-SfM Sec. 3.2: thermogram -> Otsu foreground -> sliding temperature windows ->
     Canny edges -> closed contours of the defects (Fig. 6, steps 5-8)."""
 
     foreground: ForegroundMode = "warm"
-    """Seed 002 Sec. 3.2, Fig. 6 step 5: one Otsu threshold splits the histogram into foreground
+    """IR-SfM Sec. 3.2, Fig. 6 step 5: one Otsu threshold splits the histogram into foreground
     and background and "pixels in the background class are all set to zero" (the heated
     building is the warm class, sky and ground the cold one). ``cold`` keeps the cold class
     (a cooled object in a warm scene); ``all`` skips the step."""
@@ -47,14 +45,14 @@ class ThermalSegmentationConfig(_Stage):
     """Histogram bins for Otsu over the frame's range. Ours: finer than the seed's 256 grey
     levels, since the input here is temperature, not an 8-bit grey image."""
     low_sigma: float = -1.0
-    """Seed 002 Sec. 3.2 and 4.3: the absolute minimum of the windows, in foreground standard
+    """IR-SfM Sec. 3.2 and 4.3: the absolute minimum of the windows, in foreground standard
     deviations from its mean: "selected in the [-1 s; +2 s] range" (82% of a Gaussian)."""
     high_sigma: float = 2.0
-    """Seed 002 Sec. 3.2 and 4.3: the absolute maximum of the windows (+2 s)."""
+    """IR-SfM Sec. 3.2 and 4.3: the absolute maximum of the windows (+2 s)."""
     window_c: PositiveFloat = 2.5
-    """Seed 002 Sec. 3.2: "the size of the sliding temperature window was set to 2.5 °C"."""
+    """IR-SfM Sec. 3.2: "the size of the sliding temperature window was set to 2.5 °C"."""
     step_c: PositiveFloat | None = None
-    """Seed 002 Sec. 4.3, Fig. 13: the best trade-off "with a temperature window step-size of
+    """IR-SfM Sec. 4.3, Fig. 13: the best trade-off "with a temperature window step-size of
     2.5 °C". None: equal to ``window_c`` (adjacent windows, as in the seed)."""
     max_windows: Annotated[int, Field(ge=1)] = 64
     """Upper bound on the windows of one frame (a tiny step on a wide range); more is an error.
@@ -91,7 +89,7 @@ class ThermalSegmentationConfig(_Stage):
     """A region larger than this fraction of the foreground is the object itself, not a defect.
     Ours."""
     min_contrast_c: PositiveFloat = 1.0
-    """A region must differ from its ring (median) by at least this, °C. Seed 002 Sec. 2.1:
+    """A region must differ from its ring (median) by at least this, °C. IR-SfM Sec. 2.1:
     damaged and undamaged areas can differ by "lower than 1.0 °C"; we keep 1.0 to stay above
     gradients that "could be confused for a defect" (Sec. 4.3)."""
     ring_gap_px: Annotated[int, Field(ge=0)] = 2
@@ -101,14 +99,14 @@ class ThermalSegmentationConfig(_Stage):
     min_ring_px: Annotated[int, Field(ge=1)] = 10
     """Fewer foreground pixels in the ring: nothing to compare with, no defect. Ours."""
     kinds: KindFilter = "hot"
-    """Seed 002 Sec. 3.2: "damages ... have higher temperature compared to their surroundings,
+    """IR-SfM Sec. 3.2: "damages ... have higher temperature compared to their surroundings,
     it is more appropriate to investigate high-temperature ranges": hot regions by default."""
     merge_iou: Fraction = 0.5
     """The same defect found in several windows (IoU at least this) is kept once, from the
     window in which its edge temperature lies deepest. Ours."""
     nested: NestedMode = "keep"
     """A hotter core found in a higher window inside a larger region: ``keep`` reports both
-    (seed 002 Sec. 4.3: the contours of every interval are "superimposed to the original
+    (IR-SfM Sec. 4.3: the contours of every interval are "superimposed to the original
     visible image"); ``outer`` keeps only the outer region (one record per place, as
     findContours' RETR_EXTERNAL). Measured on the lab frames (docs/thermal-defects.md):
     ``outer`` has fewer other detections but can swallow a failure in a warm halo."""
@@ -145,9 +143,9 @@ class ThermalSegmentationConfig(_Stage):
         return self.window_c if self.step_c is None else self.step_c
 
 
-class ThermalSpotConfig(_Stage):
-    """Hot and cold spots: regions warmer or colder than the ring around them (seed 000 Fig. 9,
-    the object's mean against "its peripheral area"; seed 001's warnings in
+class ThermalSpotConfig(StageModel):
+    """Hot and cold spots: regions warmer or colder than the ring around them (STF-Inspector Fig. 9,
+    the object's mean against "its peripheral area"; TA-Mapping's warnings in
     ``anomap.fusion.alarms`` use the same ring median)."""
 
     ring_inner_px: Annotated[int, Field(ge=1)] = 15
@@ -161,10 +159,10 @@ class ThermalSpotConfig(_Stage):
     """Gap between a spot and its ring (the blurred rim). Ours."""
     mode: ContrastMode = "absolute"
     """``absolute``: |spot - ring| >= ``min_contrast_c``; ``relative``: |spot - ring| /
-    max(|ring - ambient|, ``relative_floor_c``) >= ``min_relative_contrast`` (seed 000: relative
-    thermal contrast tells leaks better than absolute differences, Sec. 5, Table 7)."""
+    max(|ring - ambient|, ``relative_floor_c``) >= ``min_relative_contrast`` (STF-Inspector:
+    relative thermal contrast tells leaks better than absolute differences, Sec. 5, Table 7)."""
     min_contrast_c: PositiveFloat = 1.0
-    """Seed 002 Sec. 2.1: defects can be "lower than 1.0 °C" warmer; 1 °C is above a
+    """IR-SfM Sec. 2.1: defects can be "lower than 1.0 °C" warmer; 1 °C is above a
     thermogram's NETD (0.05-0.1 °C) many times over."""
     min_relative_contrast: PositiveFloat = 0.2
     """Relative mode: the spot differs from its ring by a fifth of the ring's own excess over

@@ -5,7 +5,7 @@
   pixel F1 at 2 px tolerance, the convention of Shi et al. 2016); 031-059 stay held out for the
   figures in docs/rgb-defects.md.
 - :class:`SpallSegmenterConfig`: regions darker or of another colour than the surface around
-  them. Seed 003 (Sec. 3.3.2) labels spalls and cracks with a learned model and gives no
+  them. Charron et al. (Sec. 3.3.2) label spalls and cracks with a learned model and give no
   thresholds; the defaults here are ours, with why.
 """
 
@@ -13,19 +13,16 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
+from anomap.config.base import StageModel
 from anomap.detect.cracks import Connectivity, FlattenMode, MaskMode, RidgeFilter
 from anomap.detect.spalls import SpallMode
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 
 
-class _Stage(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
-
-
-class CrackDetectorConfig(_Stage):
+class CrackDetectorConfig(StageModel):
     """:func:`anomap.detect.cracks.detect_cracks` (grey -> flatten -> ridge -> hysteresis ->
     small parts off -> skeleton and measures)."""
 
@@ -74,7 +71,7 @@ class CrackDetectorConfig(_Stage):
         return self.model_dump()
 
 
-class SpallSegmenterConfig(_Stage):
+class SpallSegmenterConfig(StageModel):
     """:func:`anomap.detect.spalls.segment_spalls` (L*a*b* -> robust background -> score ->
     hysteresis -> opening / closing -> regions)."""
 

@@ -23,7 +23,7 @@ CrackForest images (``bench/bench_cracks.py --tune``; the last 29 are held out f
 cores: F1 0.823 at 2 px tolerance on those 30 images. In a first screening (median
 flattening, coarse thresholds) sato beat frangi and meijering (best F1 0.78 / 0.72 / 0.75).
 
-Seed 003 extracts defects from images with a learned model; this classical detector is the
+Charron et al. extract defects from images with a learned model; this classical detector is the
 model-free one (no weights to download), and the bench measures how far it gets.
 """
 
@@ -161,7 +161,8 @@ def ridge_response(
     med = float(np.median(r))
     mad = float(np.median(np.abs(r - med))) * 1.4826
     spread = mad if mad > 0 else float(r.std()) or 1.0
-    return ((r - med) / spread).astype(np.float32)
+    result: np.ndarray = ((r - med) / spread).astype(np.float32)
+    return result
 
 
 def crack_mask(
@@ -253,7 +254,8 @@ def crack_core(mask: np.ndarray, flat: np.ndarray, labels: np.ndarray) -> np.nda
         ndi.median(deepest, labels=np.where(skeleton, labels, 0), index=np.arange(1, n + 1))
     )
     depth_map = np.concatenate([[np.inf], np.maximum(depth, 1e-6)])[labels]
-    return mask & (dip >= 0.5 * depth_map)
+    result: np.ndarray = mask & (dip >= 0.5 * depth_map)
+    return result
 
 
 def trim_to_core(mask: np.ndarray, flat: np.ndarray) -> np.ndarray:
@@ -263,7 +265,8 @@ def trim_to_core(mask: np.ndarray, flat: np.ndarray) -> np.ndarray:
     m = np.asarray(mask, dtype=bool)
     labels, _ = ndi.label(m, structure=np.ones((3, 3), dtype=bool))
     core = crack_core(m, flat, labels.astype(np.int32))
-    return m & np.asarray(ndi.binary_dilation(core), dtype=bool)
+    result: np.ndarray = m & np.asarray(ndi.binary_dilation(core), dtype=bool)
+    return result
 
 
 def measure_cracks(

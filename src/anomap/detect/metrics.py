@@ -80,7 +80,10 @@ def _disk(tolerance_px: float) -> np.ndarray:
     """(2r+1, 2r+1) uint8: the pixel offsets within Euclidean distance ``tolerance_px``."""
     r = int(np.floor(tolerance_px))
     dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
-    return ((dy * dy + dx * dx) <= tolerance_px * tolerance_px + 1e-9).astype(np.uint8)
+    result: np.ndarray = ((dy * dy + dx * dx) <= tolerance_px * tolerance_px + 1e-9).astype(
+        np.uint8
+    )
+    return result
 
 
 def _within(mask: np.ndarray, tolerance_px: float) -> np.ndarray:

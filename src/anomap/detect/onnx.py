@@ -17,7 +17,7 @@ image is fitted to it (letterbox or stretch) and what the outputs are:
   ``x1 y1 x2 y2 score class``, or a YOLOv8 detection head (1, 4 + nc, N)); each box becomes a
   filled box mask.
 
-Seed 003 Sec. 3.2.2 runs DIS-YOLO (instance segmentation) and SAM; any model exported to ONNX
+Charron et al. Sec. 3.2.2 runs DIS-YOLO (instance segmentation) and SAM; any model exported to ONNX
 in one of these shapes plugs in here. Nothing is downloaded: the model is a local file.
 
 Model class k (0-based, as models count) is class id k + 1 here; id 0 is background.
@@ -45,7 +45,9 @@ OutputKind = Literal["semantic", "instance_yolo", "detection"]
 class OnnxModelSpec(BaseModel):
     """The yaml beside an ONNX model: what the model takes and what it gives."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, allow_inf_nan=False, use_attribute_docstrings=True
+    )
 
     model: Path
     """The .onnx file, relative to the yaml's folder (or absolute)."""
@@ -299,7 +301,8 @@ def _activate(x: FloatArray, kind: str) -> FloatArray:
         return (1.0 / (1.0 + np.exp(-x))).astype(np.float32)
     if kind == "softmax":
         e = np.exp(x - x.max(axis=-1, keepdims=True))
-        return (e / e.sum(axis=-1, keepdims=True)).astype(np.float32)
+        result: FloatArray = (e / e.sum(axis=-1, keepdims=True)).astype(np.float32)
+        return result
     return x
 
 

@@ -6,9 +6,9 @@
 
 Every source of per-pixel labels (a user's ONNX model, a hand-written detector, masks imported
 from PNG / COCO / YOLO files by ``anomap.io.masks``) yields a :class:`SegmentationResult`, so the
-labeling stage has one thing to fuse. Seed 003 Sec. 3.2.2: "The only requirement for the labeling
-is that pixels be labeled on the image to quantify some class type", whatever made the labels
-(DIS-YOLO, SAM with a person's prompts, ...).
+labeling stage has one thing to fuse. Charron et al. Sec. 3.2.2: "The only requirement for the
+labeling is that pixels be labeled on the image to quantify some class type", whatever made the
+labels (DIS-YOLO, SAM with a person's prompts, ...).
 
 The registry (:data:`SEGMENTERS`) is an explicit dict of lazy factories, no plugin discovery:
 ``onnx`` (a user's model, detect/onnx.py), the classical ``cracks`` and ``spalls`` detectors
@@ -123,7 +123,7 @@ def _spalls(**options: Any) -> Segmenter:
 
 
 def _thermal(method: Literal["defects", "spots"], options: dict[str, Any]) -> Segmenter:
-    """Thermal defects (seed 002) or hot/cold spots (detect/thermal.py) on (H, W) °C images;
+    """Thermal defects (IR-SfM) or hot/cold spots (detect/thermal.py) on (H, W) °C images;
     each defect one instance of class ``hot`` (1) or ``cold`` (2)."""
     from anomap.detect import thermal
 

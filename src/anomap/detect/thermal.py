@@ -1,6 +1,6 @@
-"""Thermal defects in one thermogram: seed 002's segmentation and hot/cold spots by ring contrast.
+"""Thermal defects in one thermogram: IR-SfM's segmentation and hot/cold spots by ring contrast.
 
-:func:`segment_thermal_defects` is seed 002 (IR-SfM, Puliti et al. 2021) Sec. 3.2 / Fig. 6:
+:func:`segment_thermal_defects` is IR-SfM (Puliti et al. 2021) Sec. 3.2 / Fig. 6:
 
 5. Otsu's threshold splits the thermogram into foreground (the heated object) and background,
    which is discarded (:func:`otsu_foreground`);
@@ -27,7 +27,7 @@ deepest), a hotter core inside a larger region is reported too unless ``nested="
 each defect is compared with a ring of pixels around it (median), which gives its contrast and
 kind (hot or cold).
 
-:func:`hot_cold_spots` finds spots by their contrast to a surrounding ring (seed 000 Fig. 9;
+:func:`hot_cold_spots` finds spots by their contrast to a surrounding ring (STF-Inspector Fig. 9;
 the ring rule of the map-level warnings in :mod:`anomap.fusion.alarms`), absolute in °C or
 relative to the ambient temperature (from the sensor, or a low percentile of the frame).
 
@@ -230,7 +230,7 @@ def _dilate(mask: BoolArray, radius_px: int) -> BoolArray:
     return out.astype(bool)
 
 
-# ----------------------------------------------------------------------------- seed 002 steps
+# ------------------------------------------------------------------------------- IR-SfM steps
 
 
 def otsu_foreground(
@@ -240,7 +240,7 @@ def otsu_foreground(
     bins: int = 1024,
     valid: ArrayLike | None = None,
 ) -> Foreground:
-    """Seed 002 Fig. 6 step 5: Otsu's threshold splits foreground from background.
+    """IR-SfM Fig. 6 step 5: Otsu's threshold splits foreground from background.
 
     temperature_c: (H, W) °C. keep: ``warm`` keeps pixels above the threshold (a heated object
     against sky and ground), ``cold`` those at or below it, ``all`` every valid pixel (the
@@ -288,7 +288,7 @@ def temperature_windows(
     high_sigma: float = 2.0,
     max_windows: int = 64,
 ) -> list[tuple[float, float]]:
-    """Seed 002 Fig. 6 step 6: the sliding windows [a_k, a_k + window_c], °C.
+    """IR-SfM Fig. 6 step 6: the sliding windows [a_k, a_k + window_c], °C.
 
     a_k = lo + k * step_c from lo = mu + low_sigma * sigma of the foreground temperatures until
     a window reaches hi = mu + high_sigma * sigma ("the absolute minimum and maximum ... in the
@@ -379,7 +379,7 @@ def sliding_window_segments(
     close_px: int = 2,
     max_windows: int = 64,
 ) -> list[WindowSegments]:
-    """Seed 002 Fig. 6 steps 6-7: per sliding window, the Canny edges and their chains.
+    """IR-SfM Fig. 6 steps 6-7: per sliding window, the Canny edges and their chains.
 
     temperature_c: (H, W) °C; foreground: (H, W) bool (:func:`otsu_foreground`). The thermogram
     is smoothed (Gaussian, ``blur_sigma_px``), clipped to each window (background pixels at the
@@ -415,7 +415,7 @@ def sliding_window_segments(
 
 
 def defect_contours(mask: ArrayLike) -> list[FloatArray]:
-    """Seed 002 Fig. 6 step 8: the closed outer contour of each 8-connected region of ``mask``.
+    """IR-SfM Fig. 6 step 8: the closed outer contour of each 8-connected region of ``mask``.
 
     mask: (H, W) bool. Returns (K, 2) float64 (x, y) boundary pixel centres per region, in
     order (OpenCV ``findContours``, RETR_EXTERNAL, no approximation): consecutive points, and
@@ -570,7 +570,7 @@ def segment_thermal_defects(
     ambient_c: float | None = None,
     valid: ArrayLike | None = None,
 ) -> list[ThermalDefect]:
-    """Seed 002 Sec. 3.2: the defects of one thermogram, strongest contrast first.
+    """IR-SfM Sec. 3.2: the defects of one thermogram, strongest contrast first.
 
     temperature_c: (H, W) °C (NaN: no value). config: :class:`ThermalSegmentationConfig`
     (defaults: the seed's). ambient_c: the ambient temperature from a sensor, °C; None: the
@@ -1023,7 +1023,7 @@ def overlay_contours(
     color_rgb: tuple[int, int, int] = (255, 0, 0),
     thickness_px: int = 2,
 ) -> Overlay:
-    """Seed 002 Fig. 6 step 9: thermal contours drawn on the visible image.
+    """IR-SfM Fig. 6 step 9: thermal contours drawn on the visible image.
 
     visible_rgb: (H, W, 3) uint8 (or (H, W) grey, drawn in colour). contours_px: (K, 2) (x, y)
     thermal pixel contours, or :class:`ThermalDefect` records. H_visible_thermal: 3 x 3

@@ -1,5 +1,5 @@
 """Fusion: alarms per modality, the multi-sensor colour code, acoustic sources and reflections,
-findings and repeatability (seed 001 Sec. 4.3–4.4, 5.4, 6; docs/findings.md).
+findings and repeatability (TA-Mapping Sec. 4.3–4.4, 5.4, 6; docs/findings.md).
 
 The stage's entry point is :func:`fuse`: a labelled map in, a :class:`FusionResult` out (its
 ``to_json()`` is findings.json, its ``fields`` go into map.ply).

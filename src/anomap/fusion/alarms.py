@@ -1,10 +1,10 @@
-"""Alarms and warnings over per-point fused values (seed 001 Sec. 4.3, 5.3 and 6).
+"""Alarms and warnings over per-point fused values (TA-Mapping Sec. 4.3, 5.3 and 6).
 
 An alarm is a fixed level per modality: a point is in alarm when its fused value is strictly
 above the level ("alarm level set above 50 °C", "above 50 dB"). A thermal warning is a cluster
 below the alarm that is clearly warmer than its local surroundings (the median temperature of
 the map points in a ring around it), for the warm-but-abnormal parts a fixed level misses
-(seed 001 Sec. 6: "adaptive thresholding could be deployed").
+(TA-Mapping Sec. 6: "adaptive thresholding could be deployed").
 """
 
 from __future__ import annotations

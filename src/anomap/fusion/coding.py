@@ -1,4 +1,4 @@
-"""The multi-sensor colour code of the map (seed 001 Sec. 4.3–4.4).
+"""The multi-sensor colour code of the map (TA-Mapping Sec. 4.3–4.4).
 
 "Standard 24-bit encoding is utilized to represent three separate color channels": red codes
 temperature linearly from 0 °C up to the thermal alarm, blue codes the SPL linearly from 0 dB up

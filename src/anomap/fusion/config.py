@@ -1,7 +1,7 @@
 """Settings of the fusion stage: alarms, warnings, colour coding, findings, acoustic reflections
 and repeatability, one model per step, nested in :class:`FusionConfig`.
 
-Defaults come from the thermal/acoustic mapping seed (001): alarm levels "set above 50 °C"
+Defaults come from TA-Mapping: alarm levels "set above 50 °C"
 (adjustable 0–250 °C) and "above 50 dB" (adjustable 0–120 dB) in Sec. 4.3, the 0.01 m voxels of
 the multi-sensor map in Sec. 4.4, the 35 °C mapping threshold of Sec. 5.3 and the five-mission
 repeatability test of Sec. 5.4. Values the seed does not give are said to be ours, with why.
@@ -11,7 +11,9 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
+
+from anomap.config.base import StageModel
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
@@ -21,25 +23,21 @@ ColourMode = Literal["channels", "exclusive"]
 AreaMode = Literal["hull", "voxel"]
 
 
-class _Stage(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
-
-
-class AlarmConfig(_Stage):
-    """Fixed alarm levels per modality (seed 001 Sec. 4.3). A point is in alarm when its fused
+class AlarmConfig(StageModel):
+    """Fixed alarm levels per modality (TA-Mapping Sec. 4.3). A point is in alarm when its fused
     value (the maximum over the frames that saw it) is strictly above the level."""
 
     thermal_alarm_c: float = Field(50.0, ge=0.0, le=250.0)
-    """Seed 001 Sec. 4.3: "an alarm level set above 50 °C ... adjusted to the tested object in
+    """TA-Mapping Sec. 4.3: "an alarm level set above 50 °C ... adjusted to the tested object in
     the range from 0 °C to 250 °C"."""
     acoustic_alarm_db: float = Field(50.0, ge=0.0, le=120.0)
-    """Seed 001 Sec. 4.3: "alarm level set above 50 dB ... in the range from 0 dB to 120 dB"."""
+    """TA-Mapping Sec. 4.3: "alarm level set above 50 dB ... in the range from 0 dB to 120 dB"."""
 
 
-class WarningConfig(_Stage):
+class WarningConfig(StageModel):
     """Thermal warnings below the alarm: parts clearly warmer than their surroundings.
 
-    Seed 001 Sec. 6 notes that fixed thresholds miss anomalies an adaptive rule would catch; a
+    TA-Mapping Sec. 6 notes that fixed thresholds miss anomalies an adaptive rule would catch; a
     warning is our answer: a cluster of points at least ``min_temperature_c`` warm whose peak
     exceeds the median temperature of the map points in a ring around it by ``min_contrast_c``.
     It is reported (level ``warning``) but it is never an alarm.
@@ -47,7 +45,7 @@ class WarningConfig(_Stage):
 
     enabled: bool = True
     min_temperature_c: float = Field(35.0, ge=-50.0, le=250.0)
-    """Seed 001 Sec. 5.3: its thermal map marks "points with temperature above 35 °C"."""
+    """TA-Mapping Sec. 5.3: its thermal map marks "points with temperature above 35 °C"."""
     min_contrast_c: PositiveFloat = 10.0
     """Peak minus ring median. Ours: the seed's correctly operating module runs ~7 °C above its
     board (Fig. 9 (2)) and must stay silent; a 40 °C display in a 22 °C room (Fig. 9) is 18 °C
@@ -71,20 +69,20 @@ class WarningConfig(_Stage):
         return self
 
 
-class CodingConfig(_Stage):
-    """The multi-sensor colour code of map.ply (seed 001 Sec. 4.3–4.4)."""
+class CodingConfig(StageModel):
+    """The multi-sensor colour code of map.ply (TA-Mapping Sec. 4.3–4.4)."""
 
     voxel_size_m: PositiveFloat = 0.01
-    """Seed 001 Sec. 4.4: thermal and acoustic alarms "meet" when they share a 0.01 m voxel."""
+    """TA-Mapping Sec. 4.4: thermal and acoustic alarms "meet" when they share a 0.01 m voxel."""
     mode: ColourMode = "channels"
-    """``channels`` (seed 001 Sec. 4.3): red = temperature linearly from 0 °C to the thermal
+    """``channels`` (TA-Mapping Sec. 4.3): red = temperature linearly from 0 °C to the thermal
     alarm, blue = SPL linearly from 0 dB to the acoustic alarm, green = 255 where both alarms
-    meet. ``exclusive`` (seed 001 Figs. 12–13): alarms only, red thermal-only, blue
+    meet. ``exclusive`` (TA-Mapping Figs. 12–13): alarms only, red thermal-only, blue
     acoustic-only, green both, black elsewhere."""
 
 
-class FindingsConfig(_Stage):
-    """Clustering of alarmed points of all modalities into findings (seed 001 Sec. 6 proposes
+class FindingsConfig(StageModel):
+    """Clustering of alarmed points of all modalities into findings (TA-Mapping Sec. 6 proposes
     DBSCAN to cluster anomalies in 3D)."""
 
     cluster_distance_m: PositiveFloat = 0.10
@@ -106,10 +104,10 @@ class FindingsConfig(_Stage):
     """
 
 
-class ReflectionConfig(_Stage):
+class ReflectionConfig(StageModel):
     """Acoustic sources triangulated across views, and reflections told from real sources.
 
-    Seed 001 Sec. 5.3 and 6: walls mirror a leak into a second blob on the map; "line-of-sight
+    TA-Mapping Sec. 5.3 and 6: walls mirror a leak into a second blob on the map; "line-of-sight
     ... could help distinguish true anomaly sources" and "relocation of cluster centers could
     enable differentiation between reflections and true indications". A reflection's rays meet
     at the mirror image of its source (the image-source method), which lies behind the
@@ -173,7 +171,7 @@ class ReflectionConfig(_Stage):
     than ``source_radius_m``."""
 
 
-class FusionConfig(_Stage):
+class FusionConfig(StageModel):
     """The fusion stage: per-point alarms → colour code → reflections out → findings."""
 
     alarms: AlarmConfig = AlarmConfig()
@@ -183,8 +181,8 @@ class FusionConfig(_Stage):
     reflections: ReflectionConfig = ReflectionConfig()
 
 
-class RepeatConfig(_Stage):
-    """Repeatability across repeated runs of one route (seed 001 Sec. 5.4: five missions)."""
+class RepeatConfig(StageModel):
+    """Repeatability across repeated runs of one route (TA-Mapping Sec. 5.4: five missions)."""
 
     association_radius_m: PositiveFloat = 0.5
     """Findings of different runs whose centers are closer than this are the same place. Ours:

@@ -1,4 +1,4 @@
-"""Findings: alarmed points of all modalities clustered into places on the asset (seed 001
+"""Findings: alarmed points of all modalities clustered into places on the asset (TA-Mapping
 Sec. 4.3–4.4, 5.3 and 6), with thermal warnings and acoustic reflections beside them.
 
 One finding is one place: the alarmed points of every modality are clustered together, and a
@@ -673,7 +673,7 @@ def fuse(
     temperature = values["thermal"].max if "thermal" in values else nan
     spl = values["acoustic"].max if "acoustic" in values else nan
 
-    # 1. alarms per modality: fixed levels (seed 001 Sec. 4.3)
+    # 1. alarms per modality: fixed levels (TA-Mapping Sec. 4.3)
     thermal_alarm = alarm_mask(temperature, threshold=cfg.alarms.thermal_alarm_c)
     acoustic_alarm = alarm_mask(spl, threshold=cfg.alarms.acoustic_alarm_db)
 

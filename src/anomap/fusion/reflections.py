@@ -1,6 +1,6 @@
 """Acoustic sources by triangulation across views, and reflections told from real sources.
 
-Seed 001's open limitation (Sec. 5.3, 6): flat walls and floors mirror a sound source, the
+TA-Mapping's open limitation (Sec. 5.3, 6): flat walls and floors mirror a sound source, the
 acoustic camera hears the mirror image from the direction of the reflection point, and the
 projection onto the map paints a second blob there ("reflections from walls were also detected
 ... and are present on the point cloud"). The seed suggests line-of-sight tests and tracking

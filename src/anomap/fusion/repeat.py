@@ -1,4 +1,4 @@
-"""Repeatability across repeated runs of one route (seed 001 Sec. 5.4: five missions).
+"""Repeatability across repeated runs of one route (TA-Mapping Sec. 5.4: five missions).
 
 The seed repeats its inspection five times and compares where the maxima of each modality lie
 and how large they are (Fig. 14: thermal maxima on the test board every time; acoustic maxima on

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import secrets
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -33,6 +34,24 @@ def atomic_path(path: Path | str, *, suffix: str = "") -> Iterator[Path]:
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def staging_dir(target: Path | str, *, prefix: str | None = None) -> Path:
+    """A new empty folder beside ``target`` (in its existing parent) to build ``target`` in and
+    then rename onto it. Its mode is a plain mkdir's (0o777 less the umask), not mkdtemp's
+    private 0700: the folder itself becomes the output. ``prefix``: of its name (default
+    ``.<name>.partial-``; a random suffix follows)."""
+    target = Path(target)
+    start = f".{target.name}.partial-" if prefix is None else prefix
+    for _ in range(100):
+        path = target.parent / f"{start}{secrets.token_hex(4)}"
+        try:
+            path.mkdir(mode=0o777)  # the umask applies, as for any folder the user makes
+        except FileExistsError:
+            continue
+        return path
+    msg = f"cannot find a free staging folder name beside {target}"
+    raise FileExistsError(msg)
 
 
 def atomic_write_bytes(path: Path | str, data: bytes) -> Path:

@@ -134,7 +134,11 @@ def load_intrinsics_file(path: Path | str, *, camera: str | None = None) -> Came
         raise CalibrationError(msg)
     try:
         text = path.read_text(encoding="utf-8")
-        data = json.loads(text) if path.suffix.lower() == ".json" else parse_yaml(text)
+        data = (
+            json.loads(text)
+            if path.suffix.lower() == ".json"
+            else parse_yaml(text, source=f"intrinsics file {path}")
+        )
     except (OSError, ValueError, yaml.YAMLError) as err:
         msg = f"cannot parse intrinsics file {path}: {err}"
         raise CalibrationError(msg) from err

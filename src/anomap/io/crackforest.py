@@ -24,6 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from anomap.errors import FormatError, InputError
+from anomap.inputs import check_input_file
+from anomap.io.images import max_image_pixels
 
 _REQUIRED_HEADER = ("width", "height")
 
@@ -44,7 +46,8 @@ class CrackForestSample:
 
 def crack_mask(labels: np.ndarray) -> np.ndarray:
     """(H, W) bool crack mask from (H, W) integer segment labels of a ``.seg`` file (0 = road)."""
-    return np.asarray(labels) != 0
+    result: np.ndarray = np.asarray(labels) != 0
+    return result
 
 
 def parse_seg(text: str, *, source: str = "<seg>") -> np.ndarray:
@@ -80,6 +83,13 @@ def parse_seg(text: str, *, source: str = "<seg>") -> np.ndarray:
     except ValueError as err:
         msg = f"{source}: the .seg body must be lines of four integers 'segment row col1 col2'"
         raise FormatError(msg) from err
+    # the header sizes the label image: refuse what no image is before allocating it
+    if width < 1 or height < 1 or width * height > max_image_pixels():
+        msg = (
+            f"{source}: the .seg header declares a {width} x {height} image; it must be at "
+            f"least 1 x 1 and at most {max_image_pixels()} pixels (ANOMAP_MAX_IMAGE_PIXELS)"
+        )
+        raise FormatError(msg)
     labels = np.zeros((height, width), dtype=np.int32)
     if runs.size == 0:
         return labels
@@ -103,6 +113,7 @@ def parse_seg(text: str, *, source: str = "<seg>") -> np.ndarray:
 def read_seg(path: Path | str) -> np.ndarray:
     """Labels (H, W) int32 of a BSDS ``.seg`` file; see :func:`parse_seg`."""
     p = Path(path)
+    check_input_file(p, what="CrackForest seg file")
     try:
         text = p.read_text(encoding="latin-1")
     except OSError as err:
@@ -138,11 +149,11 @@ def read_image_rgb(path: Path | str) -> np.ndarray:
     """(H, W, 3) uint8 RGB image read with OpenCV; InputError when it cannot be decoded."""
     import cv2
 
-    p = Path(path)
-    bgr = cv2.imread(str(p), cv2.IMREAD_COLOR)
-    if bgr is None:
-        msg = f"cannot read image {p}: missing or not a decodable image file"
-        raise InputError(msg)
+    from anomap.io.images import read_image_file
+
+    bgr = read_image_file(
+        path, flags=cv2.IMREAD_COLOR, error=InputError, hint="is it a CrackForest image/*.jpg?"
+    )
     return np.ascontiguousarray(bgr[:, :, ::-1])
 
 

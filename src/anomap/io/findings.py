@@ -35,7 +35,7 @@ Vec3 = tuple[Finite, Finite, Finite]
 
 class _Record(BaseModel):
     # unknown keys are kept: a newer writer may add fields an older reader does not know
-    model_config = ConfigDict(extra="allow", frozen=True)
+    model_config = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False)
 
 
 class ExtentRecord(_Record):

@@ -3,7 +3,9 @@
 can find its recording, rig and time.
 
 ``{"schema_version": 1, "recording", "rig", "rig_copy": "rig.yaml", "recording_start_ns",
-"recording_end_ns", "recording_duration_s", "anomap_version", "ran_utc", "findings"}``
+"recording_end_ns", "recording_duration_s", "anomap_version", "ran_utc", "findings",
+"dropped_frames"}``; ``dropped_frames`` lists the unusable images left out,
+``[{"topic", "reason", "frames", "of"}]`` (anomap.io.frame_check; empty when none were).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from anomap.config.rig import Rig
+from anomap.io.jsonfile import write_json
 
 #: The inspection manifest's file name and schema.
 MANIFEST_FILE = "inspection.json"
@@ -28,15 +31,16 @@ def write_manifest(
     rig_model: Rig,
     mapped: Any,
     fused: Any,
+    *,
+    dropped_frames: Any = None,
 ) -> None:
     """``inspection.json`` and a copy of the rig (``rig.yaml``): the folder says what it is an
-    inspection of, so that a later inspection can compare itself with it."""
+    inspection of, so that a later inspection can compare itself with it. dropped_frames: the
+    run's :class:`anomap.io.frame_check.DroppedFrames`, if any."""
     import datetime as dt
-    import json
 
     from anomap import __version__
     from anomap.config.loading import save_yaml
-    from anomap.io.atomic import atomic_write_text
 
     rig_path = None
     if isinstance(rig, Rig):
@@ -62,8 +66,9 @@ def write_manifest(
         "anomap_version": __version__,
         "ran_utc": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "findings": len(fused.findings),
+        "dropped_frames": dropped_frames.to_json() if dropped_frames is not None else [],
     }
-    atomic_write_text(staging / MANIFEST_FILE, json.dumps(manifest, indent=2) + "\n")
+    write_json(staging / MANIFEST_FILE, manifest)
 
 
 def read_manifest(out_dir: Path | str, *, option: str = "--baseline") -> dict[str, Any]:

@@ -1,7 +1,7 @@
 """Masks from labelling tools and models, read into :class:`SegmentationResult` records.
 
-Seed 003 Sec. 3.2.2 labels images with a trained model (DIS-YOLO) or with SAM and a person's
-prompts: "The only requirement for the labeling is that pixels be labeled on the image to
+Charron et al. Sec. 3.2.2 labels images with a trained model (DIS-YOLO) or with SAM and a
+person's prompts: "The only requirement for the labeling is that pixels be labeled on the image to
 quantify some class type." These readers bring such labels in, whatever tool made them:
 
 - PNG (:func:`read_mask_png`): 1/8/16-bit grey or palette images of class ids, instance ids or
@@ -45,18 +45,28 @@ PngMode = Literal["instance", "class", "binary"]
 def _open_png(path: Path, *, palette_to_grey: bool = False) -> tuple[NDArray[Any], str]:
     """(pixel array, PIL mode) of an image file; InputError when missing, FormatError when
     unreadable. palette_to_grey: palette images as their grey levels, not their indices."""
+    import io
+
     from PIL import Image, UnidentifiedImageError
 
-    if not path.is_file():
+    from anomap.inputs import read_input_bytes
+    from anomap.io.images import check_image_header
+
+    if not path.exists():
         msg = f"{path}: no such mask file"
         raise InputError(msg)
+    data = read_input_bytes(path, what="mask file")
+    check_image_header(data, name=str(path))
     try:
-        with Image.open(path) as im:
+        with Image.open(io.BytesIO(data)) as im:
             im.load()
             mode = im.mode
             arr = np.asarray(im.convert("L") if palette_to_grey and mode == "P" else im)
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as err:
-        msg = f"{path}: not a readable image ({str(err).splitlines()[0]})"
+        msg = f"{path}: not a readable image ({(str(err).splitlines() or [repr(err)])[0]})"
+        raise FormatError(msg) from err
+    except Image.DecompressionBombError as err:  # formats without a header check of ours
+        msg = f"{path}: {err}; is it the right file?"
         raise FormatError(msg) from err
     return arr, mode
 
@@ -142,7 +152,8 @@ def _read_binary_png(path: Path) -> NDArray[np.int64]:
     arr, _ = _open_png(path, palette_to_grey=True)
     if arr.ndim == 3:
         arr = arr[:, :, : min(3, arr.shape[2])].max(axis=2)
-    return (arr != 0).astype(np.int64)
+    nonzero: NDArray[np.int64] = (arr != 0).astype(np.int64)
+    return nonzero
 
 
 def write_mask_png(

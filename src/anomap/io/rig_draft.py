@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 from anomap.config.rig import Rig, Sensor
 from anomap.core.records import ImageRecord
+from anomap.errors import RigError
 from anomap.io.recording.base import Recording
 from anomap.io.rig_resolution import CAMERA_INFO_TYPE, default_camera_info_topic
 
@@ -72,6 +73,11 @@ def _sensor_name(topic: str, kind: str, taken: set[str]) -> str:
 
 def draft_rig(recording: Recording, *, base_frame: str = "base_link") -> DraftRig:
     """Guess a rig from the topics, message types and image encodings of ``recording``."""
+    if not base_frame.strip():
+        msg = (
+            f"base frame {base_frame!r} is empty; name the robot body frame: --base-frame base_link"
+        )
+        raise RigError(msg)
     topics = recording.topics()
     image_topics = [t for t, i in topics.items() if i.msgtype in _IMAGE_TYPES]
     encodings: dict[str, str] = {}

@@ -100,6 +100,15 @@ class RigResolution:
     def sensor(self, name: str) -> SensorResolution:
         return next(s for s in self.sensors if s.name == name)
 
+    def raise_errors(self) -> None:
+        """Raise the first ``error`` problem as a RigError, worded as ``anomap info --rig``
+        says it. A run must stop here: past it, it would fail later with a message about a
+        symptom (or not at all, and label the map with a wrong image)."""
+        errors = [p.message for _, p in self.errors]
+        if errors:
+            more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+            raise RigError(errors[0] + more)
+
     def camera(
         self,
         name: str | None = None,
@@ -178,6 +187,14 @@ def _topic_problem(sensor: Sensor, name: str, topics: dict[str, TopicInfo]) -> P
 def _check_image(name: str, sensor: Sensor, image: ImageRecord) -> list[Problem]:
     """Encoding against the rig's units, and non-finite pixels."""
     problems = []
+    if image.width * image.height < 2:
+        # one pixel has no extent: there is no field of view to project onto the map
+        msg = (
+            f"sensor {name!r} ({sensor.topic}) sends {image.width}x{image.height} images: one "
+            "pixel has no field of view to project onto the map; check the driver's output "
+            "size, or leave the sensor out of the rig"
+        )
+        problems.append(Problem("error", msg))
     units = sensor.units
     if units is not None:
         allowed = ENCODINGS_BY_UNITS[units]

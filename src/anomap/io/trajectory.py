@@ -19,6 +19,7 @@ import numpy as np
 from anomap.core.trajectory import Trajectory
 from anomap.core.transforms import T_from_translation_quat, translation_quat_from_T
 from anomap.errors import DataQualityWarning, FormatError, InputError
+from anomap.inputs import check_input_file
 
 _NS_PER_S = 10**9
 QUAT_NORM_TOLERANCE = 1e-3
@@ -42,10 +43,7 @@ def read_tum(
     not increase.
     """
     path = Path(path)
-    if not path.is_file():
-        what = "is a folder, not a file" if path.is_dir() else "does not exist"
-        msg = f"trajectory file {path} {what}; check the path"
-        raise InputError(msg)
+    check_input_file(path, what="trajectory file")
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:

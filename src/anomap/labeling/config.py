@@ -1,8 +1,8 @@
 """Settings of the labeling stage: images onto the map, and how the views of a point are fused.
 
 One model, :class:`LabelingConfig`, with a sub-model per step; defaults cite the references.
-References: seed 003 (SLAM-centric inspection, Sec. 3.2.1 image extraction, Sec. 3.3.1 map
-labeling by ray tracing; its software libbeam, ``beam_colorize``), seed 001 (thermal / acoustic
+References: Charron et al. (SLAM-centric inspection, Sec. 3.2.1 image extraction, Sec. 3.3.1 map
+labeling by ray tracing; its software libbeam, ``beam_colorize``), TA-Mapping (thermal / acoustic
 projection, Eq. 1-6; maximum values over repeated acquisitions, Sec. 5.4).
 """
 
@@ -10,8 +10,9 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
+from anomap.config.base import StageModel
 from anomap.labeling.project import ProjectionMode
 
 PositiveFloat = Annotated[float, Field(gt=0)]
@@ -20,17 +21,13 @@ NonNegativeFloat = Annotated[float, Field(ge=0)]
 MaskFusion = Literal["log_odds", "vote"]
 
 
-class _Stage(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
-
-
-class ProjectionConfig(_Stage):
+class ProjectionConfig(StageModel):
     """How one image is transferred onto the map (anomap.labeling.project)."""
 
     mode: ProjectionMode = "zbuffer"
-    """``zbuffer``: the fast method (seed 003 Sec. 3.3.1: map cropped to the image, hit map,
+    """``zbuffer``: the fast method (Charron et al. Sec. 3.3.1: map cropped to the image, hit map,
     splatted z-buffer, exact test where undecided); ``exact``: the reference ray casting, for
-    tests (slow); ``projection``: seed 001 Eq. 1-6, no occlusion test."""
+    tests (slow); ``projection``: TA-Mapping Eq. 1-6, no occlusion test."""
     hit_radius_m: PositiveFloat = 0.01
     """How close a pixel ray must pass to a map point to hit it: 1 cm, the hit threshold of the
     seed's ray tracer (libbeam ``beam_colorize::RayTrace``). Keep it at least the map's median
@@ -40,7 +37,7 @@ class ProjectionConfig(_Stage):
     """How far behind a pixel's first hit a point still counts as the same surface: 0.2 m, the
     depth threshold of the seed's occlusion-safe projection (libbeam
     ``ProjectionOcclusionSafe``), picked by its parameter search on the parking-garage map that
-    tests/labeling uses (real maps are several cm thick: seed 003 Table 7, 3.6-6.2 cm
+    tests/labeling uses (real maps are several cm thick: Charron et al. Table 7, 3.6-6.2 cm
     point-to-plane). With it 30 007 of that map's 54 240 points are labelled, libbeam expects
     30 041. Lower it for thin, clean maps where occluders stand close in front of surfaces."""
     min_range_m: PositiveFloat = 0.1
@@ -50,8 +47,8 @@ class ProjectionConfig(_Stage):
     """Farther points get no value (a thermal camera's spot size grows with range); None: all."""
 
 
-class KeyframeConfig(_Stage):
-    """Which frames of a stream are used (seed 003 Sec. 3.2.1: images are extracted "given a
+class KeyframeConfig(StageModel):
+    """Which frames of a stream are used (Charron et al. Sec. 3.2.1: images are extracted "given a
     user-specified minimum rotation or translation in between each consecutively selected
     image", and "the trajectory can be used to filter out images that may have high distortion
     by calculating the rotation rates")."""
@@ -69,7 +66,7 @@ class KeyframeConfig(_Stage):
     rate_window_s: PositiveFloat = 0.05
 
 
-class FusionConfig(_Stage):
+class FusionConfig(StageModel):
     """How the views of one point are combined (anomap.labeling.fusion)."""
 
     mask_fusion: MaskFusion = "log_odds"
@@ -79,9 +76,9 @@ class FusionConfig(_Stage):
     majority label over the views (Boyer-Moore, O(points) for any number of class or instance
     ids; background views vote too)."""
     detector_precision: Annotated[float, Field(gt=0.5, lt=1.0)] = 0.7
-    """Probability that a pixel the detector labels as a class is that class. Seed 003 gives none
-    for its detectors (DIS-YOLO, SAM, Sec. 3.2.2); 0.7 weighs one view as moderate evidence, so
-    that three agreeing views outvote one disagreeing view and a single view decides nothing
+    """Probability that a pixel the detector labels as a class is that class. Charron et al. give
+    none for their detectors (DIS-YOLO, SAM, Sec. 3.2.2); 0.7 weighs one view as moderate evidence,
+    so that three agreeing views outvote one disagreeing view and a single view decides nothing
     firmly. Set it from the detector's validation precision."""
     background_id: int = 0
     """The mask value of "no class" (sim truth masks and most detectors: 0)."""
@@ -100,7 +97,7 @@ class FusionConfig(_Stage):
         return self
 
 
-class LabelingConfig(_Stage):
+class LabelingConfig(StageModel):
     """The labeling stage: which frames, how each is projected, how views are fused."""
 
     projection: ProjectionConfig = ProjectionConfig()
@@ -111,3 +108,8 @@ class LabelingConfig(_Stage):
     dropout: interpolating across it would invent motion); None: no limit."""
     check_map_spacing: bool = True
     """Warn when the map's median point spacing exceeds twice the hit radius (occlusion leaks)."""
+    max_dropped_fraction: Annotated[float, Field(ge=0, le=1)] = 0.5
+    """Images of another size or encoding than the camera's, or with NaN/inf pixels, are
+    dropped and counted (inspection.json ``dropped_frames``); when more than this share of a
+    topic's images are, the run stops: more than half bad is a broken driver or a wrong rig,
+    not a hiccup (ours). 0: stop at the first bad image; 1: never stop."""

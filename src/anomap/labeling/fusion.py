@@ -5,7 +5,7 @@ the frame labels, from which pixel) and the values of those points (``sample_ima
 only per-point state: a stream is never held whole.
 
 - :class:`ScalarAccumulator` (temperature_c, spl_db): maximum, mean, count and the frame of the
-  maximum (seed 001 Sec. 5.4 maps "maximum values of these quantities ... extracted from
+  maximum (TA-Mapping Sec. 5.4 maps "maximum values of these quantities ... extracted from
   subsequent acquisition results"; the mean shows what is typical, the count how well seen).
 - :class:`ClassAccumulator` (class or instance masks): per-class log-odds with the detector's
   precision, where a view of anything else is negative evidence, or a majority vote over the

@@ -3,10 +3,10 @@
     keep = select_keyframes(stamps_ns, T_map_cam, min_translation_m=1.0, min_rotation_deg=30.0,
                             max_rotation_rate_deg_s=5.0)
 
-Seed 003 Sec. 3.2.1 (image and pose extraction): "uses the trajectory to extract images given a
-user-specified minimum rotation or translation in between each consecutively selected image.
+Charron et al. Sec. 3.2.1 (image and pose extraction): "uses the trajectory to extract images given
+a user-specified minimum rotation or translation in between each consecutively selected image.
 Furthermore, the trajectory can be used to filter out images that may have high distortion by
-calculating the rotation rates." The rule, as in the seed's software (beam_robotics
+calculating the rotation rates." The rule, as in their software (beam_robotics
 ``inspection::ImageExtractor``, ``beam::PassedMotionThreshold``):
 
 1. a frame turning faster than ``max_rotation_rate_deg_s`` is never selected (motion blur);

@@ -3,7 +3,7 @@
 One definition, three ways to compute it (``mode``):
 
 - A map point ``i`` in the camera optical frame is ``q_i``, its range ``rho_i = |q_i|`` and its
-  *own pixel* ``o_i = floor(uv_i + 0.5)`` where ``uv_i = camera.project(q_i)`` (seed 001 Eq. 1-5;
+  *own pixel* ``o_i = floor(uv_i + 0.5)`` where ``uv_i = camera.project(q_i)`` (TA-Mapping Eq. 1-5;
   OpenCV's pixel centres, :mod:`anomap.core.camera`).
 - A pixel ``p``'s ray is the unit vector ``d_p = camera.unproject(p)`` through its centre (the
   same for every camera model: pinhole with any distortion, double sphere).
@@ -12,10 +12,10 @@ One definition, three ways to compute it (``mode``):
   chord ``|q_j / rho_j - d_p|^2 <= kappa_j = 2 s^2 / (1 + sqrt(1 - s^2))``, ``s = min(R / rho_j,
   1)`` (the chord of the cone of half-angle ``asin(s)``), so that every mode decides it with the
   same floating-point expression.
-- A pixel's *first hit* is the nearest point covering it, ``rho*(p) = min rho_j`` (seed 003 Sec.
-  3.3.1: a ray "extended from the camera center, passing through each pixel ... until contacting
-  the map"; libbeam's ``RayTrace`` hit threshold is 1 cm).
-- Point ``i`` takes the value of its own pixel (seed 001 Eq. 6, ``T(p) = Im(u, v)``) when
+- A pixel's *first hit* is the nearest point covering it, ``rho*(p) = min rho_j`` (Charron et al.
+  Sec. 3.3.1: a ray "extended from the camera center, passing through each pixel ... until
+  contacting the map"; libbeam's ``RayTrace`` hit threshold is 1 cm).
+- Point ``i`` takes the value of its own pixel (TA-Mapping Eq. 6, ``T(p) = Im(u, v)``) when
   ``o_i`` is inside the image and no point covering ``o_i`` is nearer than ``rho_i - delta``
   (``depth_tolerance_m``): it is the pixel's first hit or lies on the same surface, at most
   ``delta`` behind it. A point hidden behind a nearer surface gets nothing from this image; a
@@ -26,22 +26,22 @@ the points near each ray (exact: every candidate within the cone's chord is test
 test at each point's pixel. Slow (a tree over all pixel rays: ~8 s for 539 k points and a
 2048 x 1536 image); for tests.
 
-``mode="zbuffer"`` (the default) is the fast method of seed 003 Sec. 3.3.1 / Fig. 5 in array form:
-(a) the map is cropped to the points that project into the image (plus a margin for points whose
-hit radius reaches in); (b) the hit map: each point's own pixel, the only pixels whose values are
-transferred, and at each the exact first hit among the points it holds; (c) instead of marching
-rays by the distance to the nearest point (sphere tracing: ~10 KD-tree queries per hit-map
-pixel, seconds for 500 k points in numpy), each point's hit cone is splatted into a z-buffer by
-grey-scale erosion, one per radius class: by the disk the cone may cover (a lower bound of every
-pixel's first hit) and by the disk it surely covers (an upper bound). A point with no lower bound
-in front of it is labelled at once, a point behind an upper bound is dropped at once, and the
-few in between (splat edges, surfaces seen at grazing angles) take the exact cover test against
-their candidate occluders. The decisions are those of ``mode="exact"``, computed with the same
-expressions (tests/labeling: 100 % agreement on simulated scenes with four camera models and on
-the parking-garage data), ~30x faster than it on the seed's case (bench/bench_labeling.py).
+``mode="zbuffer"`` (the default) is the fast method of Charron et al. Sec. 3.3.1 / Fig. 5 in array
+form: (a) the map is cropped to the points that project into the image (plus a margin for points
+whose hit radius reaches in); (b) the hit map: each point's own pixel, the only pixels whose values
+are transferred, and at each the exact first hit among the points it holds; (c) instead of marching
+rays by the distance to the nearest point (sphere tracing: ~10 KD-tree queries per hit-map pixel,
+seconds for 500 k points in numpy), each point's hit cone is splatted into a z-buffer by grey-scale
+erosion, one per radius class: by the disk the cone may cover (a lower bound of every pixel's first
+hit) and by the disk it surely covers (an upper bound). A point with no lower bound in front of it
+is labelled at once, a point behind an upper bound is dropped at once, and the few in between (splat
+edges, surfaces seen at grazing angles) take the exact cover test against their candidate occluders.
+The decisions are those of ``mode="exact"``, computed with the same expressions (tests/labeling:
+100 % agreement on simulated scenes with four camera models and on the parking-garage data), ~30x
+faster than it on Charron et al.'s case (bench/bench_labeling.py).
 
-``mode="projection"`` is seed 001's plain projection (Eq. 1-6) with no occlusion test: every point
-whose projection falls on the image is labelled (what seed 001 Sec. 6 names as its limitation).
+``mode="projection"`` is TA-Mapping's plain projection (Eq. 1-6) with no occlusion test: every point
+whose projection falls on the image is labelled (what TA-Mapping Sec. 6 names as its limitation).
 """
 
 from __future__ import annotations
@@ -142,7 +142,7 @@ class Projection:
 
 
 def sample_image(projection: Projection, image: ArrayLike) -> NDArray[np.generic]:
-    """The pixel value of every labelled point (seed 001 Eq. 6, nearest pixel).
+    """The pixel value of every labelled point (TA-Mapping Eq. 6, nearest pixel).
 
     image: (H, W) or (H, W, C) array of the projection's size, any dtype (temperatures, SPL,
     colour, class or instance ids). Returns (K,) or (K, C) values in the image's dtype, in the
@@ -177,15 +177,15 @@ def project_image_to_points(
     points_map: (N, 3) float64, map frame, m (non-finite points are never labelled).
     camera: any :class:`~anomap.core.camera.CameraModel` (pinhole with distortion, double sphere).
     T_cam_map: (4, 4) float64, ``p_cam = T_cam_map @ p_map``, camera optical frame.
-    hit_radius_m: R, how close a pixel ray must pass to a point to hit it (seed 003's software,
-        libbeam ``RayTrace``: 1 cm). Keep it at least the map's point spacing, or rays pass
-        between the points of a near surface and label what is behind it.
+    hit_radius_m: R, how close a pixel ray must pass to a point to hit it (Charron et al.'s
+        software, libbeam ``RayTrace``: 1 cm). Keep it at least the map's point spacing, or rays
+        pass between the points of a near surface and label what is behind it.
     depth_tolerance_m: delta, how far behind a pixel's first hit a point still counts as the same
         surface (map noise and the spread of an oblique surface across the hit radius).
     min_range_m: nearer points are skipped (a point at range r covers a cone of half-angle
         asin(R / r): at 0.1 m and R = 1 cm, ~6 deg of the image).
     max_range_m: farther points are not labelled (they still cannot hide nearer ones).
-    mode: ``zbuffer`` (fast), ``exact`` (reference), ``projection`` (no occlusion, seed 001).
+    mode: ``zbuffer`` (fast), ``exact`` (reference), ``projection`` (no occlusion, TA-Mapping).
     Returns a :class:`Projection`; use :func:`sample_image` for the values.
     """
     pts = np.asarray(points_map, dtype=np.float64)
@@ -336,6 +336,13 @@ def _geometry_uncached(camera: CameraModel) -> _CameraGeometry:
     import cv2
 
     W, H = int(camera.width), int(camera.height)
+    if W * H < 2:
+        # the magnification is the angle between neighbouring rays: one pixel has none
+        msg = (
+            f"a {W}x{H} camera has no field of view to project onto the map; its images must "
+            "have at least 2 pixels (check the driver's output size and the intrinsics)"
+        )
+        raise InputError(msg)
     cols, rows = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
     uv = np.stack([cols.reshape(-1), rows.reshape(-1)], axis=1)
     rays64, ok = camera.unproject(uv)

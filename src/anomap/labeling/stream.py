@@ -1,7 +1,7 @@
 """A camera stream onto the map: every image at the camera's pose, fused per point.
 
     fused = label_stream(recording, resolution, trajectory, map_points, sensor="thermal")
-    fused.scalar.max          # (N,) °C, the hottest view of each point (seed 001 Sec. 5.4)
+    fused.scalar.max          # (N,) °C, the hottest view of each point (TA-Mapping Sec. 5.4)
 
 For each image of the sensor's topic (streamed, one at a time): the camera pose is the
 trajectory interpolated at the image stamp (linear + SLERP) composed with the sensor's
@@ -9,7 +9,10 @@ extrinsics, ``T_map_cam = T_map_base(t) @ T_base_cam``; the image becomes values
 ``values.py``), optionally a detector's mask; the projection says which points each pixel labels,
 occlusion-correct (``project.py``); the accumulators fuse it (``fusion.py``). Frames outside the
 trajectory are skipped and counted (one warning at the end); a keyframe option skips frames
-until the camera has moved or turned enough (seed 003 Sec. 3.2.1).
+until the camera has moved or turned enough (Charron et al. Sec. 3.2.1). Every frame is checked
+first (``anomap.io.frame_check``): one of another size or encoding, or with NaN/inf pixels, is
+dropped and counted per reason (one warning at the end), and a topic whose frames are mostly bad
+stops the run (``LabelingConfig.max_dropped_fraction``).
 """
 
 from __future__ import annotations
@@ -17,16 +20,18 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from anomap.config.rig import UNITS_BY_KIND
 from anomap.core.records import ImageRecord
 from anomap.core.trajectory import Trajectory, interpolate_poses
 from anomap.core.transforms import invert_T, rotation_angle_deg
 from anomap.errors import CalibrationError, DataQualityWarning, InputError
+from anomap.io.frame_check import DroppedFrames, FrameSpec, frame_problem
 from anomap.io.recording.base import Recording
 from anomap.io.rig_resolution import RigResolution, SensorResolution
 from anomap.labeling.config import LabelingConfig
@@ -64,6 +69,8 @@ class FusedField:
         detector's masks, when one was given. Each is None where it does not apply.
     frames_read / frames_used / frames_outside_trajectory / frames_skipped_keyframe /
     frames_skipped_motion: what happened to the topic's images.
+    dropped: the frames left out as unusable (another size or encoding, NaN/inf pixels), per
+        reason.
     """
 
     sensor: str
@@ -78,6 +85,7 @@ class FusedField:
     frames_outside_trajectory: int
     frames_skipped_keyframe: int
     frames_skipped_motion: int
+    dropped: DroppedFrames = field(default_factory=DroppedFrames)
 
     def point_fields(self) -> dict[str, NDArray[np.generic]]:
         """Per-point fields for a map file (map.ply), named with their units.
@@ -167,6 +175,10 @@ def label_stream(
     max_gap = None if cfg.max_pose_gap_s is None else round(cfg.max_pose_gap_s * _NS)
     kf = cfg.keyframes
     pc = cfg.projection
+    # units None: the kind's default, as image_values reads it (rgb: the first image's encoding)
+    spec_units = units if units is not None else UNITS_BY_KIND.get(sres.kind, (None,))[0]
+    spec = FrameSpec.of(sres.kind, units=spec_units, camera=camera, encoding=sres.encoding)
+    dropped = DroppedFrames()
     stamps: list[int] = []
     read = outside = skipped_kf = skipped_motion = 0
     last_T: NDArray[np.float64] | None = None
@@ -175,6 +187,14 @@ def label_stream(
         if not isinstance(record, ImageRecord):
             continue
         read += 1
+        dropped.seen(sres.topic)
+        problem = frame_problem(record, spec)
+        if problem is not None:
+            dropped.drop(sres.topic, problem)
+            # a topic that is mostly bad stops as soon as that is certain
+            dropped.check(sres.topic, cfg.max_dropped_fraction, total=total)
+            _report(progress, read, total)
+            continue
         stamp = int(record.stamp_ns) + int(time_offset_ns)
         T, ok = interpolate_poses(trajectory, np.array([stamp]), max_gap_ns=max_gap)
         if not ok[0]:
@@ -182,7 +202,7 @@ def label_stream(
             _report(progress, read, total)
             continue
         T_map_cam = T[0] @ T_base_cam
-        # the motion and keyframe filters (seed 003 Sec. 3.2.1)
+        # the motion and keyframe filters (Charron et al. Sec. 3.2.1)
         if (
             kf.max_rotation_rate_deg_s is not None
             and _turn_rate_deg_s(trajectory, stamp, kf.rate_window_s, max_gap)
@@ -199,13 +219,6 @@ def label_stream(
             skipped_kf += 1
             _report(progress, read, total)
             continue
-        if (record.width, record.height) != (camera.width, camera.height):
-            msg = (
-                f"sensor {sensor!r}: image at stamp {record.stamp_ns} is "
-                f"{record.width}x{record.height}, its camera model is "
-                f"{camera.width}x{camera.height}; fix the rig's intrinsics for this resolution"
-            )
-            raise CalibrationError(msg)
         values = image_values(record, kind=sres.kind, units=units)
         projection = project_image_to_points(
             pts,
@@ -238,6 +251,8 @@ def label_stream(
             "trajectory (before its start, after its end or in a gap) and were skipped"
         )
         warnings.warn(msg, DataQualityWarning, stacklevel=2)
+    dropped.check(sres.topic, cfg.max_dropped_fraction)
+    dropped.warn(sres.topic, sensor)
     return FusedField(
         sensor=sensor,
         kind=sres.kind,
@@ -251,6 +266,7 @@ def label_stream(
         frames_outside_trajectory=outside,
         frames_skipped_keyframe=skipped_kf,
         frames_skipped_motion=skipped_motion,
+        dropped=dropped,
     )
 
 

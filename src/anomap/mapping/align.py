@@ -1,6 +1,6 @@
 """Alignment between two inspections: ``T_target_source`` from two point clouds of one site.
 
-The global alignment of the plenum change-detection seed (000, Sec. 2.3.2): "DBSCAN filters
+The global alignment of STF-Inspector's plenum change detection (Sec. 2.3.2): "DBSCAN filters
 outliers by clustering dense regions", "global point clouds (test vs. normal data) are registered
 using FPFH features with RANSAC for coarse alignment, followed by ICP with Point-to-Plane metric
 for refined transformation". The seed names the methods but gives no parameter values; the
@@ -47,11 +47,11 @@ MIN_POINTS = 30
 class AlignConfig(BaseModel):
     """Settings of :func:`align_clouds`. Lengths are in metres or in multiples of the voxel size.
 
-    Seed 000 (Sec. 2.3.2) fixes the pipeline (DBSCAN -> FPFH + RANSAC -> point-to-plane ICP) but
-    no values; where a default comes from Open3D's global-registration tutorial it says so.
+    STF-Inspector (Sec. 2.3.2) fixes the pipeline (DBSCAN -> FPFH + RANSAC -> point-to-plane ICP)
+    but no values; where a default comes from Open3D's global-registration tutorial it says so.
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     voxel_size_m: Annotated[float, Field(gt=0)] | None = None
     """Voxel of the coarse step (FPFH + RANSAC). ``None``: the larger bounding-box diagonal of the
@@ -68,7 +68,7 @@ class AlignConfig(BaseModel):
     many points: FPFH + RANSAC cost grows with them, accuracy comes from the fine ICP grids."""
 
     outlier_removal: Literal["dbscan", "none"] = "dbscan"
-    """Seed 000, Sec. 2.3.2: DBSCAN drops the sensor noise before registration."""
+    """STF-Inspector, Sec. 2.3.2: DBSCAN drops the sensor noise before registration."""
     dbscan_eps_factor: Annotated[float, Field(gt=0)] = 3.0
     """DBSCAN radius in point spacings of the finest ICP grid (a surface sampled at spacing s has
     ~28 neighbours within 3 s, a stray return almost none)."""
@@ -88,7 +88,7 @@ class AlignConfig(BaseModel):
     """Most neighbours per FPFH descriptor (Open3D tutorial: 100)."""
 
     coarse: CoarseMethod = "fpfh_ransac"
-    """``fpfh_ransac`` (seed 000); ``none`` starts ICP at the initial guess (identity if none
+    """``fpfh_ransac`` (STF-Inspector); ``none`` starts ICP at the initial guess (identity if none
     is given): the naive method, for benchmarks and for callers who already have a good guess."""
     ransac_distance_factor: Annotated[float, Field(gt=0)] = 1.5
     """RANSAC inlier distance in coarse voxels (Open3D tutorial: 1.5 voxels)."""
@@ -302,7 +302,7 @@ def voxel_downsample(points: FloatArray, *, voxel_m: float) -> FloatArray:
 def dbscan_inliers(
     points: FloatArray, *, eps_m: float, min_points: int, min_cluster_fraction: float = 0.0
 ) -> NDArray[np.bool_]:
-    """Points in dense clusters (seed 000, Sec. 2.3.2: DBSCAN "filters outliers by clustering
+    """Points in dense clusters (STF-Inspector, Sec. 2.3.2: DBSCAN "filters outliers by clustering
     dense regions"): (N, 3) -> (N,) bool, False for noise and for clusters smaller than
     ``min_cluster_fraction * N`` points."""
     if points.shape[0] == 0:
@@ -364,7 +364,7 @@ def ransac_feature_registration(
     mutual_filter: bool = True,
     seed: int = 0,
 ) -> RegistrationStep:
-    """Coarse, global registration: RANSAC over FPFH feature matches (seed 000, Sec. 2.3.2).
+    """Coarse, global registration: RANSAC over FPFH feature matches (STF-Inspector, Sec. 2.3.2).
 
     source_points (N, 3) with features (N, 33); target_points (M, 3) with (M, 33).
     distance_m: inlier distance of a hypothesis; hypotheses whose matched edges differ in length
@@ -577,7 +577,7 @@ def align_clouds(
     config: AlignConfig = AlignConfig(),
     T_target_source_init: FloatArray | None = None,
 ) -> Alignment:
-    """Align inspection ``source`` to inspection ``target`` (seed 000, Sec. 2.3.2).
+    """Align inspection ``source`` to inspection ``target`` (STF-Inspector, Sec. 2.3.2).
 
     source, target: clouds of one site, positions (N, 3) float64 in their own map frames; only
     the finite positions are used and neither cloud is modified.

@@ -5,9 +5,9 @@ Defaults come from the references or from the site's scale; each field's docstri
 after the first scan and writes the result to ``config.resolved.yaml``, so a rerun with that
 file is the same run.
 
-References: seed 003 (SLAM-centric inspection, Sec. 3.1: online odometry, offline refinement
+References: Charron et al. (SLAM-centric inspection, Sec. 3.1: online odometry, offline refinement
 with loop closures by Euclidean distance and Scan Context, high-rate refined trajectory, map
-generated from it), seed 001 (Sec. 4.2: floor/ceiling filtering by z, scans aligned from the
+generated from it), TA-Mapping (Sec. 4.2: floor/ceiling filtering by z, scans aligned from the
 IMU quaternion, then ICP), KISS-ICP (Vizzo et al. 2023), Scan Context (Kim & Kim 2018).
 """
 
@@ -15,8 +15,9 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
+from anomap.config.base import StageModel
 from anomap.mapping.quality import QualityConfig
 
 PositiveFloat = Annotated[float, Field(gt=0)]
@@ -27,11 +28,7 @@ PoseSource = Literal["auto", "lidar", "rgbd", "recording"]
 ImuRotationMode = Literal["auto", "orientation", "gyro", "none"]
 
 
-class _Stage(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
-
-
-class LidarOdometryConfig(_Stage):
+class LidarOdometryConfig(StageModel):
     """LiDAR odometry with KISS-ICP's engine (its deskewing, voxel map, adaptive threshold and
     robust point-to-point ICP), set up for the site's scale and fed an IMU rotation prior."""
 
@@ -63,10 +60,10 @@ class LidarOdometryConfig(_Stage):
     deskew, with the IMU's rotation over the sweep when there is one)."""
     imu_rotation: ImuRotationMode = "auto"
     """Rotation prior for deskewing and ICP's initial guess. ``orientation``: from the IMU
-    quaternion (seed 001, Sec. 4.2); ``gyro``: integrated angular rate; ``auto``: the quaternion
+    quaternion (TA-Mapping, Sec. 4.2); ``gyro``: integrated angular rate; ``auto``: the quaternion
     when the IMU sends one, else the gyro; ``none``: KISS-ICP's constant velocity."""
     z_limits_m: tuple[float, float] | None = None
-    """Floor/ceiling filter for registration (seed 001, Sec. 4.2): keep points whose height above
+    """Floor/ceiling filter for registration (TA-Mapping, Sec. 4.2): keep points whose height above
     the sensor, in the gravity-levelled frame, lies in [low, high] m. Off by default: in a room
     the floor and ceiling hold z, roll and pitch."""
     max_speed_m_s: PositiveFloat = 5.0
@@ -93,7 +90,7 @@ class LidarOdometryConfig(_Stage):
     """KISS-ICP threads; 0: all cores."""
 
 
-class RgbdOdometryConfig(_Stage):
+class RgbdOdometryConfig(StageModel):
     """RGB-D odometry (Open3D ``compute_rgbd_odometry``) for rigs with a depth camera and no
     LiDAR, such as the plenum seed's (000) RealSense L515."""
 
@@ -127,7 +124,7 @@ class RgbdOdometryConfig(_Stage):
     """Every n-th depth frame goes into the map."""
 
 
-class RecordingPosesConfig(_Stage):
+class RecordingPosesConfig(StageModel):
     """Poses from the recording itself (``--poses recording``): an Odometry topic or ``/tf``."""
 
     topic: str | None = None
@@ -139,7 +136,7 @@ class RecordingPosesConfig(_Stage):
     """A scan between two poses further apart than this is not mapped (tracking dropout)."""
 
 
-class KeyframeConfig(_Stage):
+class KeyframeConfig(StageModel):
     """Keyframes: the nodes of the pose graph, each with a submap of the scans up to the next."""
 
     distance_m: PositiveFloat | None = None
@@ -154,8 +151,8 @@ class KeyframeConfig(_Stage):
     after odometry; below it the odometry is lost (it slid or jumped) and the run stops."""
 
 
-class LoopClosureConfig(_Stage):
-    """Loop-closure candidates by Euclidean distance and Scan Context (seed 003, Sec. 3.1),
+class LoopClosureConfig(StageModel):
+    """Loop-closure candidates by Euclidean distance and Scan Context (Charron et al., Sec. 3.1),
     verified by registration (Open3D point-to-plane ICP) against neighbouring keyframes."""
 
     enabled: bool = True
@@ -168,7 +165,7 @@ class LoopClosureConfig(_Stage):
     drift_fraction: Fraction = 0.02
     """Odometry drift allowed per metre travelled when searching (KISS-ICP: ~1% on KITTI)."""
     max_candidates: Annotated[int, Field(ge=1)] = 3
-    """Candidates verified per keyframe (seed 003 registers each revisit against several
+    """Candidates verified per keyframe (Charron et al. register each revisit against several
     previous scans), nearest first."""
     scan_context: bool = True
     """Also propose candidates by Scan Context, which finds revisits despite drift."""
@@ -181,7 +178,7 @@ class LoopClosureConfig(_Stage):
     scan_context_threshold: Fraction = 0.2
     """Largest Scan Context distance of a candidate (Kim & Kim report 0.1-0.3 works)."""
     neighbours: Annotated[int, Field(ge=0)] = 2
-    """Keyframes on each side of a candidate aggregated into its target submap (seed 003:
+    """Keyframes on each side of a candidate aggregated into its target submap (Charron et al.:
     "aggregate many neighbouring scans to get a dense map for comparisons")."""
     max_correspondence_m: PositiveFloat | None = None
     """ICP's final correspondence distance. None: 3 submap voxels."""
@@ -196,7 +193,7 @@ class LoopClosureConfig(_Stage):
     and runs only when the first moved a keyframe by a quarter of ``search_radius_m``."""
 
 
-class PoseGraphConfig(_Stage):
+class PoseGraphConfig(StageModel):
     """Pose-graph optimisation with Open3D (``global_optimization``, Levenberg-Marquardt)."""
 
     edge_prune_threshold: Fraction = 0.25
@@ -208,12 +205,12 @@ class PoseGraphConfig(_Stage):
     """Levenberg-Marquardt iterations."""
 
 
-class MapConfig(_Stage):
-    """The dense inspection map: every scan at the refined poses (seed 003 builds its map
+class MapConfig(StageModel):
+    """The dense inspection map: every scan at the refined poses (Charron et al. build their map
     decoupled from SLAM, from the refined trajectory)."""
 
     voxel_size_m: PositiveFloat = 0.02
-    """Map voxel: one point per voxel, the mean of the returns in it. Seed 003 needs maps dense
+    """Map voxel: one point per voxel, the mean of the returns in it. Charron et al. need maps dense
     enough to measure cm-sized defects; 2 cm keeps 2500 points per m² of surface."""
     min_range_m: NonNegativeFloat = 0.5
     """Nearer returns are dropped (the robot's body)."""
@@ -243,14 +240,14 @@ class MapConfig(_Stage):
         return self
 
 
-class MapJobConfig(_Stage):
+class MapJobConfig(StageModel):
     """Everything ``anomap map`` runs with; written resolved to ``config.resolved.yaml``."""
 
     poses: PoseSource = "auto"
     """Where the trajectory comes from: LiDAR odometry, RGB-D odometry, or the recording's own
     poses. ``auto``: the LiDAR if the rig has one, else a depth camera, else the recording."""
     refine: bool = True
-    """Offline refinement (seed 003): loop closures and pose-graph optimisation."""
+    """Offline refinement (Charron et al.): loop closures and pose-graph optimisation."""
     lidar_odometry: LidarOdometryConfig = Field(default_factory=LidarOdometryConfig)
     rgbd_odometry: RgbdOdometryConfig = Field(default_factory=RgbdOdometryConfig)
     recording_poses: RecordingPosesConfig = Field(default_factory=RecordingPosesConfig)
@@ -259,8 +256,13 @@ class MapJobConfig(_Stage):
     pose_graph: PoseGraphConfig = Field(default_factory=PoseGraphConfig)
     map: MapConfig = Field(default_factory=MapConfig)
     quality: QualityConfig = Field(default_factory=lambda: QualityConfig(max_points=200_000))
-    """Map quality without ground truth (seed 003, Sec. 5.5.1; mapping/quality.py), on a random
-    subset of 200 000 map points: RANSAC's cost grows with the points, the distances' spread
+    """Map quality without ground truth (Charron et al., Sec. 5.5.1; mapping/quality.py), on a
+    random subset of 200 000 map points: RANSAC's cost grows with the points, the distances' spread
     does not (a 10 x 7 m room holds ~700 000 points at 2 cm)."""
     rpe_delta_m: PositiveFloat = 1.0
     """With ``--truth``: the RPE's path distance (evo ``--delta 1 --delta_unit m``)."""
+    max_dropped_fraction: Fraction = 0.5
+    """Depth and colour frames of another size or encoding than the camera's, or with inf
+    pixels, are dropped and counted (quality.json ``run.dropped_frames``); when more than this
+    share of a topic's frames are, the run stops: more than half bad is a broken driver or a
+    wrong rig, not a hiccup (ours)."""

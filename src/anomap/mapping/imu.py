@@ -1,6 +1,6 @@
 """The IMU as the odometry uses it: rotation between two instants, and the direction of gravity.
 
-Seed 001 (Sec. 4.2) aligns consecutive scans "using the IMU data" (the quaternion of the LiDAR's
+TA-Mapping (Sec. 4.2) aligns consecutive scans "using the IMU data" (the quaternion of the LiDAR's
 built-in IMU) before ICP; here the IMU's rotation between two sweeps is the initial guess and the
 deskewing rotation of KISS-ICP. The rotation comes from the orientation quaternions when the IMU
 sends them (relative rotation of two SLERPed samples), else from the integrated angular rate.

@@ -1,6 +1,6 @@
 """Keyframes: the pose-graph nodes, each holding a submap of the sweeps from it to the next.
 
-Seed 003 (Sec. 3.1) compares revisits on "many neighbouring scans" aggregated into a dense map;
+Charron et al. (Sec. 3.1) compare revisits on "many neighbouring scans" aggregated into a dense map;
 here every keyframe aggregates its own sweeps (deskewed, at odometry poses) into a voxel submap in
 its frame, and loop closure aggregates neighbouring keyframes on top. A new keyframe is also a
 health check of the odometry: its first sweep must overlap the submaps behind it.

@@ -1,6 +1,6 @@
 """Loop closures: revisits found by Euclidean distance and Scan Context, verified by registration.
 
-Seed 003 (Sec. 3.1): "loop closure constraints are added for each scan that revisits a similar
+Charron et al. (Sec. 3.1): "loop closure constraints are added for each scan that revisits a similar
 location by registering against N previous scans ... For loop closure detection, we use
 Euclidean distance and ScanContext and aggregate many neighbouring scans to get a dense map for
 comparisons." Here a revisit of keyframe ``i`` is proposed by

@@ -1,6 +1,6 @@
 """The dense inspection map: every sweep, deskewed at the refined trajectory, voxel-averaged.
 
-Seed 003 (Sec. 3.1) generates its inspection map decoupled from SLAM, from the refined
+Charron et al. (Sec. 3.1) generate their inspection map decoupled from SLAM, from the refined
 high-rate trajectory; SLAM maps "are inherently sparse" (Sec. 2). Here each sweep is read again,
 every point moved with the sensor pose at its own time (interpolated on the refined
 trajectory), range- and crop-filtered, and averaged into voxels: a map point is the mean of the
@@ -90,7 +90,8 @@ def range_mask(points: FloatArray, *, min_m: float, max_m: float | None) -> NDAr
     keep = np.isfinite(r) & (r >= min_m)
     if max_m is not None:
         keep &= r <= max_m
-    return keep
+    result: NDArray[np.bool_] = keep
+    return result
 
 
 def crop_mask(

@@ -3,7 +3,7 @@
 KISS-ICP (Vizzo et al. 2023) registers each sweep to a local voxel map with a robust
 point-to-point ICP, after deskewing it with a constant-velocity model. ``KissICP.register_frame``
 takes the previous frame-to-frame motion as both the deskewing motion and the initial guess;
-seed 001 (Sec. 4.2) instead aligns scans "using the IMU data" first, then runs ICP. So
+TA-Mapping (Sec. 4.2) instead aligns scans "using the IMU data" first, then runs ICP. So
 :class:`LidarOdometry` drives the same KISS-ICP components (``Preprocessor``, ``voxel_down_sample``,
 ``AdaptiveThreshold``, ``Registration``, ``VoxelHashMap``) in KISS-ICP's order, but with the
 IMU's rotation (over the sweep for deskewing, between sweeps for the initial guess) in place of

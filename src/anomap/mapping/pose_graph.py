@@ -5,7 +5,7 @@ verified revisits (``uncertain``, so Open3D's line process may prune a wrong one
 information matrix of their point correspondences (Open3D's multiway-registration recipe), and
 ``global_optimization`` with Levenberg-Marquardt solves it.
 
-Seed 003 (Sec. 3.1) then combines "the high-rate poses from online SLAM ... with the refined
+Charron et al. (Sec. 3.1) then combine "the high-rate poses from online SLAM ... with the refined
 low-rate poses" into "a high-rate and globally consistent trajectory": here each keyframe's
 correction ``C_k = T_map_kf(refined) @ inv(T_map_kf(odometry))`` is interpolated (linear
 translation, SLERP rotation) to every odometry stamp and applied to that pose.

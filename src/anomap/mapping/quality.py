@@ -1,6 +1,6 @@
 """Map quality without ground truth: surface thickness of the largest planes and surface density.
 
-The SLAM-centric inspection seed (003, Sec. 5.5.1, Table 7) measures a map by two numbers:
+Charron et al.'s SLAM-centric inspection (Sec. 5.5.1, Table 7) measures a map by two numbers:
 
 - *Point-to-plane* ("surface thickness", proposed there): "extracts the top horizontal and
   vertical planes using geometric and clustering constraints, filters outliers, and then
@@ -49,16 +49,16 @@ points: it only has to find the plane, the least-squares refit and the band use 
 
 
 class QualityConfig(BaseModel):
-    """Settings of :func:`map_quality` (seed 003, Sec. 5.5.1; the seed gives no values, all
+    """Settings of :func:`map_quality` (Charron et al., Sec. 5.5.1; the paper gives no values, all
     defaults here are ours)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     planes: Annotated[int, Field(ge=1)] = 6
     """How many of the largest accepted planes to measure ("the top horizontal and vertical
     planes"; the seed's Fig. 20 shows floor, soffit and walls of a garage)."""
     orientations: Literal["horizontal_vertical", "any"] = "horizontal_vertical"
-    """Geometric constraint: accept only horizontal and vertical planes (seed 003), or any."""
+    """Geometric constraint: accept only horizontal and vertical planes (Charron et al.), or any."""
     orientation_tolerance_deg: Annotated[float, Field(gt=0, lt=45)] = 10.0
     """How far a normal may lean from ``up`` (horizontal plane) or from the horizontal
     (vertical plane)."""
@@ -106,7 +106,7 @@ def _stats(distances: FloatArray) -> dict[str, float]:
 @dataclass(frozen=True, slots=True)
 class PlaneThickness:
     """One measured plane: ``normal . p + offset_m = 0`` (unit normal) and the distribution of
-    |point-to-plane distance| of its inliers (``mean_m`` is seed 003's surface thickness)."""
+    |point-to-plane distance| of its inliers (``mean_m`` is Charron et al.'s surface thickness)."""
 
     normal: tuple[float, float, float]
     offset_m: float
@@ -134,8 +134,9 @@ class PlaneThickness:
 
 @dataclass(frozen=True, slots=True)
 class SurfaceThickness:
-    """Surface thickness over the inliers of all measured planes together (seed 003, Sec. 5.5.1:
-    "the average distance of inlier points to their respective planes" is ``mean_m``)."""
+    """Surface thickness over the inliers of all measured planes together (Charron et al.,
+    Sec. 5.5.1: "the average distance of inlier points to their respective planes" is
+    ``mean_m``)."""
 
     mean_m: float
     rms_m: float
@@ -161,7 +162,7 @@ class SurfaceThickness:
 @dataclass(frozen=True, slots=True)
 class SurfaceDensity:
     """CloudCompare's surface density: neighbours within ``radius_m`` (the point included)
-    divided by pi r^2, per query point, in points per cm^2 (seed 003, Table 7)."""
+    divided by pi r^2, per query point, in points per cm^2 (Charron et al., Table 7)."""
 
     mean_pt_cm2: float
     median_pt_cm2: float
@@ -183,7 +184,7 @@ class SurfaceDensity:
 
 @dataclass(frozen=True, slots=True)
 class MapQuality:
-    """Seed 003's two map-quality numbers: thinner surfaces and denser points are better."""
+    """Charron et al.'s two map-quality numbers: thinner surfaces and denser points are better."""
 
     thickness: SurfaceThickness
     density: SurfaceDensity
@@ -300,7 +301,8 @@ def surface_thickness(
     max_attempts: int = 30,
     seed: int = 0,
 ) -> SurfaceThickness:
-    """Seed 003's point-to-plane map-quality metric (Sec. 5.5.1) on ``points: (N, 3)``, map frame.
+    """Charron et al.'s point-to-plane map-quality metric (Sec. 5.5.1) on ``points: (N, 3)``,
+    map frame.
 
     Finds up to ``planes`` of the largest horizontal/vertical planes (see the module docstring
     for the steps) and returns the distribution of |point-to-plane distance| of their inliers.
@@ -370,7 +372,7 @@ def surface_thickness(
 def surface_density(
     points: FloatArray, *, radius_m: float = 0.05, max_queries: int = 100_000, seed: int = 0
 ) -> SurfaceDensity:
-    """CloudCompare's "surface density" on ``points: (N, 3)`` (seed 003, Table 7).
+    """CloudCompare's "surface density" on ``points: (N, 3)`` (Charron et al., Table 7).
 
     Per query point: the number of points within ``radius_m`` (the point itself included, as
     CloudCompare's octree search counts it) divided by pi r^2, with r in cm: points per cm^2.
@@ -400,7 +402,8 @@ def surface_density(
 
 
 def map_quality(points: FloatArray, *, config: QualityConfig = QualityConfig()) -> MapQuality:
-    """Seed 003's map quality of ``points: (N, 3)`` float64 (map frame, metres), no ground truth.
+    """Charron et al.'s map quality of ``points: (N, 3)`` float64 (map frame, metres), no
+    ground truth.
 
     Returns surface thickness (lower is better) and surface density (higher is better).
     """

@@ -1,4 +1,5 @@
-"""Offline refinement (seed 003, Sec. 3.1): loop closures and pose-graph optimisation, in rounds.
+"""Offline refinement (Charron et al., Sec. 3.1): loop closures and pose-graph optimisation,
+in rounds.
 
 Each round searches revisits at the current keyframe poses (a round's corrections bring the next
 round's distance candidates closer), verifies them, and optimises the graph of odometry edges

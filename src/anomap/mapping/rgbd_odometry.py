@@ -1,4 +1,4 @@
-"""RGB-D odometry for rigs with a depth camera and no LiDAR (the plenum seed's L515 rig, seed 000).
+"""RGB-D odometry for rigs with a depth camera and no LiDAR (STF-Inspector's L515 rig).
 
 Frame-to-frame with Open3D's multi-scale RGB-D odometry (``o3d.t.pipelines.odometry
 .rgbd_odometry_multi_scale``): the hybrid loss (Park, Zhou & Koltun 2017) where a colour image is

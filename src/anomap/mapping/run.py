@@ -1,6 +1,6 @@
 """``anomap map``: a recording to a refined trajectory, a dense map and its quality.
 
-The mapping workflow of seed 003 (Fig. 2): online odometry, offline refinement, a high-rate
+The mapping workflow of Charron et al. (Fig. 2): online odometry, offline refinement, a high-rate
 refined trajectory, and a map generated from it, decoupled from the odometry::
 
     run_mapping(Path("rec"), Path("rig.yaml"), Path("out"))
@@ -17,7 +17,6 @@ The map frame is the base frame at the first sweep, levelled by gravity when the
 
 from __future__ import annotations
 
-import json
 import shutil
 import tempfile
 import time
@@ -32,9 +31,12 @@ from numpy.typing import NDArray
 from anomap.config.rig import Rig
 from anomap.core.pointcloud import PointCloud
 from anomap.core.records import ImageRecord, ImuRecord, ScanRecord
+from anomap.core.timing import StepClock
 from anomap.core.trajectory import Trajectory, interpolate_poses
 from anomap.core.transforms import invert_T
 from anomap.errors import CalibrationError, InputError, MappingError, RigError
+from anomap.io.frame_check import DroppedFrames, FrameSpec, frame_problem
+from anomap.io.jsonfile import write_json
 from anomap.io.recording.base import Recording
 from anomap.io.rig_resolution import RigResolution, SensorResolution
 from anomap.mapping.config import MapJobConfig
@@ -67,6 +69,7 @@ class SensorTrack:
     source: str
     stats: dict[str, Any] = field(default_factory=dict)
     resolved: dict[str, Any] = field(default_factory=dict)
+    dropped: DroppedFrames = field(default_factory=DroppedFrames)
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,6 +83,8 @@ class MappingResult:
     config: MapJobConfig
     recording_duration_s: float
     seconds: float
+    #: depth and colour frames the mapping left out, per topic and reason
+    dropped_frames: DroppedFrames = field(default_factory=DroppedFrames)
 
     @property
     def real_time_factor(self) -> float:
@@ -110,7 +115,7 @@ def run_mapping(
         msg = f"--out {out} is a file; give a folder for the map outputs"
         raise InputError(msg)
     truth = _read_truth(truth_path)
-    clock = _Clock()
+    clock = StepClock()
     with open_recording(recording_path) as recording:
         # 1. the rig checked against the recording: which sensors, with which extrinsics
         resolution = _resolve(recording, rig, progress)
@@ -132,8 +137,15 @@ def run_mapping(
         )
         sensor_trajectory = Trajectory(track.stamps_ns, T_map_sensor, track.frame_id, "sensor")
         # 5. the dense map from every sweep at the refined poses, pass 2
-        cloud = _build_map(recording, resolution, track, sensor_trajectory, config, progress)
+        map_dropped = DroppedFrames()
+        cloud = _build_map(
+            recording, resolution, track, sensor_trajectory, config, progress, map_dropped
+        )
         clock.lap("map")
+    # both passes read the same depth frames: each frame counts once
+    dropped = track.dropped.merged(map_dropped)
+    for topic in dropped.topics():
+        dropped.warn(topic, _sensor_name(resolution, topic))
     if len(cloud) == 0:
         msg = "the map is empty: no return passed the map's range and crop filters; check map.*"
         raise MappingError(msg)
@@ -152,28 +164,18 @@ def run_mapping(
         "refinement": refinement,
         "map_points": len(cloud),
         "stage_seconds": clock.laps,
+        "dropped_frames": dropped.to_json(),
     }
     resolved = _resolved_config(config, track)
     # 7. outputs: staged beside the folder, moved in complete
     _write_outputs(out, trajectory, cloud, quality, resolved)
-    return MappingResult(out, trajectory, len(cloud), quality, resolved, duration_s, seconds)
+    return MappingResult(
+        out, trajectory, len(cloud), quality, resolved, duration_s, seconds, dropped
+    )
 
 
 # --------------------------------------------------------------------------------------------
 # steps
-
-
-class _Clock:
-    """Wall time of each step, for quality.json."""
-
-    def __init__(self) -> None:
-        self._last = time.perf_counter()
-        self.laps: dict[str, float] = {}
-
-    def lap(self, name: str) -> None:
-        now = time.perf_counter()
-        self.laps[name] = round(now - self._last, 3)
-        self._last = now
 
 
 def _read_truth(truth_path: Path | str | None) -> Trajectory | None:
@@ -192,12 +194,16 @@ def _resolve(
 
     rig_model = rig if isinstance(rig, Rig) else load_rig(rig)
     report = None if progress is None else (lambda d, t: progress("rig", d, t))
-    return resolve_rig(recording, rig_model, progress=report)
+    resolution = resolve_rig(recording, rig_model, progress=report)
+    # the checks of `anomap info --rig`, worded as it words them: past a missing topic or a
+    # bad first image the run would stop later on a symptom ("no depth sensor"), or not at all
+    resolution.raise_errors()
+    return resolution
 
 
 #: ``auto`` takes the recording's poses over RGB-D odometry when the robot's pose stream has
 #: this many times more messages than the depth camera has frames: the camera captures at stops
-#: (stop-and-capture, seed 000: 8 frames against 1300 odometry messages), with gaps that
+#: (stop-and-capture, STF-Inspector: 8 frames against 1300 odometry messages), with gaps that
 #: frame-to-frame odometry cannot bridge. A continuous depth stream (10 Hz against 50 Hz
 #: odometry) stays with RGB-D odometry.
 _SPARSE_DEPTH_RATIO = 20
@@ -340,9 +346,10 @@ def _rgbd_track(
             f"intrinsics to sensors.{depth.name}"
         )
         raise CalibrationError(msg)
-    topics = [depth.topic] + ([color.topic] if color is not None else [])
+    cameras = [depth] + ([color] if color is not None else [])
+    dropped = DroppedFrames()
     result = run_rgbd_odometry(
-        _records(recording, topics, ImageRecord),
+        _checked_images(recording, cameras, dropped, config.max_dropped_fraction),
         depth_topic_frame=depth.frame_id or "",
         depth_camera=depth.camera,
         depth_units=_depth_units(resolution, depth),
@@ -364,6 +371,7 @@ def _rgbd_track(
         source="rgbd",
         stats=result.stats,
         resolved={"keyframes": result.keyframe_config},
+        dropped=dropped,
     )
 
 
@@ -386,8 +394,19 @@ def _recording_track(
 ) -> SensorTrack:
     from anomap.mapping.recorded_poses import recorded_trajectory
 
-    sensor = _sensor(resolution, "lidar", required=False) or _sensor(resolution, "depth")
-    assert sensor is not None
+    sensor = _sensor(resolution, "lidar", required=False) or _sensor(
+        resolution, "depth", required=False
+    )
+    if sensor is None:
+        # name the map sensor the rig has (whose topic is empty), not a kind it never had
+        kinds = [k for k in ("lidar", "depth") if any(s.kind == k for s in resolution.sensors)]
+        if kinds:
+            _sensor(resolution, kinds[0])
+        msg = (
+            "the rig has no lidar or depth sensor to build the map from; add one to the rig "
+            "(docs/rig.md)"
+        )
+        raise RigError(msg)
     odometry = _sensor(resolution, "odometry", required=False)
     cfg = config.recording_poses
     topic = cfg.topic or (odometry.topic if odometry is not None else None)
@@ -435,6 +454,38 @@ def _recording_track(
 def _sensor_stamps(recording: Recording, sensor: SensorResolution) -> NDArray[np.int64]:
     stamps = sorted({e.stamp_ns for e in recording.scan_stamps([sensor.topic])})
     return np.asarray(stamps, dtype=np.int64)
+
+
+def _checked_images(
+    recording: Recording,
+    cameras: list[SensorResolution],
+    dropped: DroppedFrames,
+    max_fraction: float,
+) -> Iterator[ImageRecord]:
+    """The cameras' images, each checked as it streams (anomap.io.frame_check): a frame of
+    another size or encoding than the first, or with inf pixels (NaN is a depth camera's "no
+    return"), is dropped and counted in ``dropped``; InputError once more than
+    ``max_fraction`` of a topic's frames are bad."""
+    specs = {c.topic: FrameSpec.of(c.kind, camera=c.camera, encoding=c.encoding) for c in cameras}
+    totals = {c.topic: c.count for c in cameras}
+    for message in recording.messages([c.topic for c in cameras]):
+        record = message.record
+        spec = specs.get(message.topic)
+        if spec is None or not isinstance(record, ImageRecord):
+            continue
+        dropped.seen(message.topic)
+        reason = frame_problem(record, spec)
+        if reason is None:
+            yield record
+            continue
+        dropped.drop(message.topic, reason)
+        dropped.check(message.topic, max_fraction, total=totals[message.topic])
+    for topic in specs:
+        dropped.check(topic, max_fraction)
+
+
+def _sensor_name(resolution: RigResolution, topic: str) -> str:
+    return next((s.name for s in resolution.sensors if s.topic == topic), topic)
 
 
 def _records(recording: Recording, topics: list[str], kind: Any) -> Iterator[Any]:
@@ -520,6 +571,7 @@ def _build_map(
     trajectory: Trajectory,
     config: MapJobConfig,
     progress: MappingProgress | None,
+    dropped: DroppedFrames,
 ) -> PointCloud:
     from anomap.mapping.map_builder import VoxelMap, deskew_points, range_mask
 
@@ -533,7 +585,7 @@ def _build_map(
 
         add_depth_frames(
             voxels,
-            _records(recording, [sensor.topic], ImageRecord),
+            _checked_images(recording, [sensor], dropped, config.max_dropped_fraction),
             trajectory=trajectory,
             camera=sensor.camera,
             depth_units=_depth_units(resolution, sensor),
@@ -621,7 +673,6 @@ def _write_outputs(
     config: MapJobConfig,
 ) -> None:
     from anomap.config.loading import save_yaml
-    from anomap.io.atomic import atomic_write_text
     from anomap.io.pointcloud import write_point_cloud
     from anomap.io.trajectory import write_tum
 
@@ -630,7 +681,7 @@ def _write_outputs(
     try:
         write_tum(staging / "trajectory.tum", trajectory)
         write_point_cloud(staging / "map.ply", cloud)
-        atomic_write_text(staging / "quality.json", json.dumps(quality, indent=2) + "\n")
+        write_json(staging / "quality.json", quality)
         save_yaml(
             staging / "config.resolved.yaml",
             config.model_dump(mode="json"),

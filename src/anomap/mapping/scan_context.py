@@ -1,4 +1,4 @@
-"""Scan Context (Kim & Kim, IROS 2018): a place descriptor of a LiDAR scan, as seed 003 uses it
+"""Scan Context (Kim & Kim, IROS 2018): a place descriptor of a LiDAR scan, as Charron et al. use it
 (Sec. 3.1) to find loop-closure candidates that odometry drift hides from a distance search.
 
 A scan, levelled and centred on the sensor, is cut into ``rings`` x ``sectors`` polar bins out

@@ -1,4 +1,4 @@
-"""Defect quantification on a labelled map (seed 003 Sec. 3.3.2; docs/quantify.md)."""
+"""Defect quantification on a labelled map (Charron et al. Sec. 3.3.2; docs/quantify.md)."""
 
 from anomap.quantify.config import QuantifyConfig, SeverityRule
 from anomap.quantify.measure import DefectMeasurement, quantify_defects, to_findings

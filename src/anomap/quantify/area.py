@@ -1,4 +1,4 @@
-"""Area of a defect from its points on their plane: convex hull (seed 003 Sec. 3.3.2), concave
+"""Area of a defect from its points on their plane: convex hull (Charron et al. Sec. 3.3.2), concave
 region (an occupancy raster closed at the point spacing), and the rim correction both need.
 
 Points sample a surface: the outermost labelled points lie on average half a point spacing
@@ -114,7 +114,7 @@ def convex_hull(uv: ArrayLike) -> tuple[float, float, FloatArray]:
 
 
 def convex_area_m2(uv: ArrayLike, *, rim_m: float = 0.0) -> float:
-    """Convex hull area of (N, 2) points grown by ``rim_m`` (Steiner: A + P·g + π g²; seed 003
+    """Convex hull area of (N, 2) points grown by ``rim_m`` (Steiner: A + P·g + π g²; Charron et al.
     Sec. 3.3.2's hull area for ``rim_m = 0``)."""
     area, perimeter, _ = convex_hull(uv)
     return area + perimeter * rim_m + math.pi * rim_m**2

@@ -1,6 +1,6 @@
 """Oriented bounding box of a defect in its plane: the minimum-area rectangle of its points
 (rotating calipers over the convex hull's edges: the best rectangle has a side on a hull edge,
-Freeman & Shapira 1975), the seed 003 Table 5/6 "BBox width / length / area"."""
+Freeman & Shapira 1975), Charron et al.'s Table 5/6 "BBox width / length / area"."""
 
 from __future__ import annotations
 
@@ -85,7 +85,7 @@ def min_area_box(uv: ArrayLike, *, rim_m: float = 0.0) -> PlaneBox:
 
 
 def max_extent_m(uv: ArrayLike) -> float:
-    """Largest distance between two of (N, 2) points (m), over the hull's vertices: seed 003's
+    """Largest distance between two of (N, 2) points (m), over the hull's vertices: Charron et al.'s
     "crude" crack length ("the largest distance between any two points in the defect cloud")."""
     _, _, hull = convex_hull(as_uv(uv))
     if hull.shape[0] < 2:

@@ -1,4 +1,4 @@
-"""Euclidean clustering of the labelled points of one class (seed 003 Sec. 3.3.2: "points are
+"""Euclidean clustering of the labelled points of one class (Charron et al. Sec. 3.3.2: "points are
 separated into groups (or objects) using Euclidean distance segmentation"): single linkage on
 scipy's KD-tree (:func:`anomap.fusion.alarms.cluster_points` with ``min_points = 1``), clusters
 smaller than ``min_points`` dropped as label noise."""

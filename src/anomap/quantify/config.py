@@ -1,11 +1,11 @@
 """Settings of defect quantification (:func:`anomap.quantify.measure.quantify_defects`).
 
-The method is seed 003's (Sec. 3.3.2): keep the points of one class, split them into defects by
-Euclidean clustering ("clustering thresholds are manually set given the expected spacing of the
-defects"), project each onto its best-fitting plane and measure hull area, 2-D bounding box and,
-for cracks, length (Tables 5 and 6). Where the seed is silent, values are ours and say why; the
+The method is Charron et al.'s (Sec. 3.3.2): keep the points of one class, split them into defects
+by Euclidean clustering ("clustering thresholds are manually set given the expected spacing of the
+defects"), project each onto its best-fitting plane and measure hull area, 2-D bounding box and, for
+cracks, length (Tables 5 and 6). Where the paper is silent, values are ours and say why; the
 severity rules are the Ontario Structure Inspection Manual's (OSIM, Ministry of Transportation
-Ontario, Oct. 2000, rev. Apr. 2008, Part 1 Sec. 2.4 "Concrete" material defects) — seed 003's
+Ontario, Oct. 2000, rev. Apr. 2008, Part 1 Sec. 2.4 "Concrete" material defects) — Charron et al.'s
 bridge and garage are in Kitchener, Ontario.
 """
 
@@ -13,17 +13,15 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
+
+from anomap.config.base import StageModel
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 Measure = Literal["max_dimension_m", "length_m", "area_m2", "depth_m", "mean_width_m", "volume_m3"]
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
-
-
-class SeverityRule(_Model):
+class SeverityRule(StageModel):
     """One measure of one class against increasing bounds: a value below ``bounds[0]`` is
     ``severities[0]``, in [bounds[i-1], bounds[i]) ``severities[i]``, at or above the last bound
     the last severity. Several rules of a class: the worst (highest index) wins (OSIM's "or")."""
@@ -70,14 +68,13 @@ def _osim_rules() -> tuple[SeverityRule, ...]:
     )
 
 
-class QuantifyConfig(_Model):
+class QuantifyConfig(StageModel):
     """Defect quantification: clustering, plane, areas, crack skeleton, spall depth, severity."""
 
     cluster_tolerance_m: PositiveFloat = 0.05
-    """Single-linkage distance that joins labelled points into one defect. Seed 003: "set given
-    the expected spacing of the defects ... not very sensitive to this threshold" on dense
-    maps; ours: 5 cm, five spacings of a 1 cm map, well below the spacing of distinct
-    defects."""
+    """Single-linkage distance that joins labelled points into one defect. Charron et al.: "set
+    given the expected spacing of the defects ... not very sensitive to this threshold" on dense
+    maps; ours: 5 cm, five spacings of a 1 cm map, well below the spacing of distinct defects."""
     min_points: int = Field(5, ge=3)
     """Clusters with fewer labelled points are dropped as label noise (ours: a 5 cm crack on a
     1 cm map has five points, the shortest worth measuring)."""
@@ -94,7 +91,7 @@ class QuantifyConfig(_Model):
     """Radius of the disks the density is counted in, in nearest-neighbour spacings (ours: ~28
     points per disk, a 4 % count noise per probe, averaged over many probes)."""
     area_hull: Literal["concave", "convex"] = "concave"
-    """What ``area_m2`` reports: the concave region (seed 003 Table 5's "concave hull area")
+    """What ``area_m2`` reports: the concave region (Charron et al. Table 5's "concave hull area")
     or the convex hull (Sec. 3.3.2). Both are always measured."""
     concave_method: Literal["count", "raster"] = "count"
     """Concave area as the points of the filled concave region × the area each point samples
@@ -112,7 +109,7 @@ class QuantifyConfig(_Model):
     """The convex hull is grown by this many spacings (Steiner: A + P·g + π g²). Less than the
     raster's half spacing because a hull spans the staircase of a sampling lattice at an angle
     to the edge (measured: s/2 overestimates by 3 %, none underestimates by 5 %; s/4 is within
-    1 %, docs/quantify.md); 0: seed 003's uncorrected hull."""
+    1 %, docs/quantify.md); 0: Charron et al.'s uncorrected hull."""
     box_rim_spacings: float = Field(0.0, ge=0)
     """The box's sides are grown by twice this many spacings. 0: along a straight edge the
     outermost of its many points lies close to the edge (measured bias of the uncorrected

@@ -1,5 +1,5 @@
-"""Crack length along its skeleton (seed 003 Sec. 3.3.2 measures a crack "crudely ... by simply
-taking the largest distance between any two points in the defect cloud"; this follows the
+"""Crack length along its skeleton (Charron et al. Sec. 3.3.2 measures a crack "crudely ... by
+simply taking the largest distance between any two points in the defect cloud"; this follows the
 crack instead).
 
 1. The crack's points on their plane are drawn on a raster and dilated by about the point

@@ -1,4 +1,4 @@
-"""Defect quantification on a labelled map (seed 003 Sec. 3.3.2, Tables 5 and 6): per class,
+"""Defect quantification on a labelled map (Charron et al. Sec. 3.3.2, Tables 5 and 6): per class,
 Euclidean clusters of its points; per cluster a robust plane, areas, oriented box, and the
 class's own measures (crack length and width, spall depth and volume); a severity from rules;
 findings for ``anomap inspect``. docs/quantify.md has the method and its measured accuracy.
@@ -52,7 +52,7 @@ class DefectMeasurement:
     area (or the convex one, ``QuantifyConfig.area_hull``); convex_area_m2: convex hull (rim
     corrected); box_*: minimum-area rectangle in the plane (width ≤ length); length_m: along the
     skeleton (cracks, else None); max_extent_m: largest distance between two of its points
-    (seed 003's crack length); mean_width_m: concave area / length (cracks); depth_m,
+    (Charron et al.'s crack length); mean_width_m: concave area / length (cracks); depth_m,
     volume_m3: below the intact surface (spalls with enough intact points around, else
     None); spacing_m: the point spacing the rasters and corrections used; plane_rms_m: RMS
     distance of the plane's inliers; severity: from the rules (None without a rule);

@@ -1,12 +1,12 @@
 """Robust plane fit: MSAC (Torr & Zisserman 2000) on random 3-point samples, then a least-squares
 (SVD) refit on the inliers.
 
-Seed 003 Sec. 3.3.2 projects a defect's points "to the best-fitting plane"; a least-squares fit
-alone is pulled by outliers (mislabelled points on a neighbouring face, the spall's own floor
-when the plane should be the intact surface), so the fit is robust first and exact second.
-Written here rather than with Open3D's ``segment_plane`` because MSAC's truncated cost and a
-fixed random generator make the result reproducible and better centred than RANSAC's inlier
-count; the refit is the same SVD either way.
+Charron et al. Sec. 3.3.2 projects a defect's points "to the best-fitting plane"; a least-squares
+fit alone is pulled by outliers (mislabelled points on a neighbouring face, the spall's own floor
+when the plane should be the intact surface), so the fit is robust first and exact second. Written
+here rather than with Open3D's ``segment_plane`` because MSAC's truncated cost and a fixed random
+generator make the result reproducible and better centred than RANSAC's inlier count; the refit is
+the same SVD either way.
 """
 
 from __future__ import annotations

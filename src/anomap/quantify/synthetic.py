@@ -36,7 +36,8 @@ class SyntheticMap:
         """(K, 3) map points of (K, 2) plane coordinates at heights w (K,) along the normal."""
         h = np.zeros(len(uv)) if w is None else w
         out: FloatArray = self.origin + uv[:, :1] * self.R[0] + uv[:, 1:] * self.R[1]
-        return out + h[:, None] * self.R[2]
+        result: FloatArray = out + h[:, None] * self.R[2]
+        return result
 
 
 def random_rotation(rng: np.random.Generator) -> FloatArray:
@@ -87,7 +88,8 @@ def smooth_crack(rng: np.random.Generator, length_m: float, *, n: int = 400) -> 
     step = length_m / (n - 1)
     d = np.stack([np.cos(heading[:-1]), np.sin(heading[:-1])], axis=1) * step
     out: FloatArray = np.concatenate([[[0.0, 0.0]], np.cumsum(d, axis=0)])
-    return out - out.mean(axis=0)
+    result: FloatArray = out - out.mean(axis=0)
+    return result
 
 
 def jagged_crack(
@@ -104,7 +106,8 @@ def jagged_crack(
     turns = np.cumsum(rng.normal(0.0, drift_rad, n)) + rng.normal(0.0, wiggle_rad, n)
     steps = (length_m / n) * np.stack([np.cos(turns), np.sin(turns)], axis=1)
     out: FloatArray = np.concatenate([[[0.0, 0.0]], np.cumsum(steps, axis=0)])
-    return out - out.mean(axis=0)
+    result: FloatArray = out - out.mean(axis=0)
+    return result
 
 
 def labelled_map(

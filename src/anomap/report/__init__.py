@@ -2,8 +2,8 @@
 frame that saw each finding's peak, the reflections set aside (docs/architecture.md).
 
 :func:`build_report` is what ``anomap inspect`` calls; :mod:`.render` (orthographic splats),
-:mod:`.thumbnails` (finding outlines on their frames) and :mod:`.html` (the self-contained page)
-are its parts.
+:mod:`.thumbnails` (finding outlines on their frames) and :mod:`.html` (the self-contained page's
+context, rendered from ``templates/`` by :mod:`.templating`) are its parts.
 """
 
 from __future__ import annotations
@@ -111,10 +111,12 @@ def build_report(
     title: str = "anomap inspection",
     extra_thumbnails: Mapping[int, Sequence[ReportImage]] | None = None,
     sections: Sequence[tuple[str, Sequence[tuple[str, str]]]] = (),
+    dropped_frames: Sequence[Mapping[str, Any]] = (),
 ) -> Path:
     """Write report.html at ``path`` (atomically); returns the path. extra_thumbnails: more
     images per finding id (the before/after captures of a change finding); sections: more
-    (heading, rows) after the findings (ReportInput.sections)."""
+    (heading, rows) after the findings (ReportInput.sections); dropped_frames: the images left
+    out as unusable (``DroppedFrames.to_json()``)."""
     from anomap.core.transforms import invert_T
     from anomap.io.atomic import atomic_write_text
     from anomap.report.render import encode_png
@@ -169,6 +171,7 @@ def build_report(
             thumbnails=thumbs,
             summary=summary,
             sections=sections,
+            dropped_frames=dropped_frames,
         )
     )
     atomic_write_text(path, text)

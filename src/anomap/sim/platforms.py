@@ -3,19 +3,19 @@
 Four platforms, one per way the seeds collect data:
 
 ``ground_route``
-    A wheeled or legged robot following the scene's waypoints at walking pace (the Spot of seed
-    001, a UGV under a bridge in seed 003), turning smoothly, base_link at a fixed height above
-    the floor, with an optional trot bob.
+    A wheeled or legged robot following the scene's waypoints at walking pace (the Spot of
+    TA-Mapping, a UGV under a bridge in Charron et al.), turning smoothly, base_link at a fixed
+    height above the floor, with an optional trot bob.
 ``drone_lawnmower``
     A multirotor flying a boustrophedon ("lawnmower") over the waypoints' bounding rectangle at a
-    fixed altitude (seed 004 flies its U/Z/S patterns at 1.5 m), line spacing from the requested
-    side overlap of the camera footprint, speed from the forward overlap at the frame rate,
-    heading fixed, tilting into its accelerations as a multirotor does.
+    fixed altitude (Basmaji et al. fly their U/Z/S patterns at 1.5 m), line spacing from the
+    requested side overlap of the camera footprint, speed from the forward overlap at the frame
+    rate, heading fixed, tilting into its accelerations as a multirotor does.
 ``handheld_walk``
     A person carrying the rig along the waypoints: walking pace, the vertical bob of each step,
     the lateral sway of each stride and a little wobble of the hands.
 ``stop_and_capture``
-    The plenum protocol of seed 000 (Sec. 2.2): the AGV drives to a capture point, stops and
+    The plenum protocol of STF-Inspector (Sec. 2.2): the AGV drives to a capture point, stops and
     captures; between captures it is "translated slightly with randomized shifts" to mimic the
     positioning error of autonomous navigation, and the loop repeats.
 
@@ -57,12 +57,12 @@ GRAVITY_M_S2 = 9.80665
 class PlatformConfig(BaseModel):
     """How each platform moves. Only the fields of the platform in use matter."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     # -- ground_route -------------------------------------------------------------------------
     ground_speed_m_s: float = Field(0.4, gt=0)
-    """Cruise speed; inspection robots walk a route at 0.3-0.5 m/s (a Spot on Autowalk, seed 001
-    Sec. 2; a teleoperated UGV in seed 003)."""
+    """Cruise speed; inspection robots walk a route at 0.3-0.5 m/s (a Spot on Autowalk, TA-Mapping
+    Sec. 2; a teleoperated UGV in Charron et al.)."""
     base_height_m: float = Field(0.45, ge=0)
     """base_link above the floor (Spot's body stands ~0.5 m high; sim/sample.py uses 0.45)."""
     gait_bob_m: float = Field(0.01, ge=0)
@@ -76,10 +76,10 @@ class PlatformConfig(BaseModel):
 
     # -- drone_lawnmower ----------------------------------------------------------------------
     altitude_m: float = Field(1.5, gt=0)
-    """Height above the surveyed surface; seed 004 Sec. 3.2 flies all patterns at 1.5 m."""
+    """Height above the surveyed surface; Basmaji et al. Sec. 3.2 flies all patterns at 1.5 m."""
     drone_speed_m_s: float = Field(0.5, gt=0)
-    """Upper bound on the survey speed (seed 004's lab flights: ~0.3-0.6 m/s); lowered when the
-    forward overlap needs it."""
+    """Upper bound on the survey speed (Basmaji et al.'s lab flights: ~0.3-0.6 m/s); lowered when
+    the forward overlap needs it."""
     forward_overlap: float = Field(0.8, ge=0, lt=1)
     """Overlap of consecutive images along track (photogrammetric practice: 70-80 %)."""
     side_overlap: float = Field(0.6, ge=0, lt=1)
@@ -102,7 +102,7 @@ class PlatformConfig(BaseModel):
     # -- stop_and_capture ---------------------------------------------------------------------
     captures_per_point: int = Field(4, ge=1)
     """Captures at each capture point, at that many equal angles of the 360° rotation platform
-    (seed 000 Table 2, Sec. 2.1: a dwell "at each angle"), each after a random shift (Sec. 2.2:
+    (STF-Inspector Table 2, Sec. 2.1: a dwell "at each angle"), each after a random shift (Sec. 2.2:
     capture, shift, repeat). The plenum uses 8."""
     dwell_s: float = Field(2.0, gt=0)
     """Time stopped per capture. The seed dwells 60 s at each angle (Sec. 2.1); a simulated
@@ -110,13 +110,13 @@ class PlatformConfig(BaseModel):
     settle_s: float = Field(0.5, ge=0)
     """Time after stopping before the first sensor captures."""
     shift_m: float = Field(0.05, ge=0)
-    """Largest random shift of the AGV between captures (uniform in a disk). Seed 000 says only
+    """Largest random shift of the AGV between captures (uniform in a disk). STF-Inspector says only
     "translated slightly with randomized shifts"; 5 cm is the positioning error of AMCL-based
     navigation, and keeps the mast inside the inspection opening."""
     shift_yaw_deg: float = Field(3.0, ge=0)
     """Largest random heading change between captures (uniform)."""
     mast_jitter_m: float = Field(0.005, ge=0)
-    """Random lateral offset of the raised mast per capture (uniform ±, x and y): seed 000
+    """Random lateral offset of the raised mast per capture (uniform ±, x and y): STF-Inspector
     Table 2, telescopic link "position shift <= 5 mm"."""
     move_speed_m_s: float = Field(0.3, gt=0)
     """Average speed of a move between capture points."""
@@ -258,7 +258,8 @@ def _dedupe(polyline: ArrayLike) -> FloatArray:
         msg = "a route needs at least one waypoint; the scene's route_waypoints() returned none"
         raise InputError(msg)
     keep = np.concatenate([[True], np.linalg.norm(np.diff(p, axis=0), axis=1) > 1e-9])
-    return p[keep]
+    result: FloatArray = p[keep]
+    return result
 
 
 def heading_frames(tangent: ArrayLike) -> FloatArray:
@@ -570,8 +571,8 @@ def stop_and_capture(
     yaw_rad: float = 0.0,
 ) -> StopAndCapture:
     """Stop ``captures_per_point`` times at each of ``capture_points`` (K, 3; z is base_link's
-    height), turning through that many equal angles (the rotation platform's, seed 000 Table 2),
-    with a random shift and heading error before each capture.
+    height), turning through that many equal angles (the rotation platform's, STF-Inspector
+    Table 2), with a random shift and heading error before each capture.
 
     The rotation platform turns the sensor hub; here base_link turns (the AGV is
     omnidirectional), which gives the sensors the same poses. Capture j at point k faces

@@ -26,7 +26,7 @@ sensor's intrinsics from CameraInfo and its extrinsics from ``/tf_static``. Odom
 
 Mountings depend on the platform: forward-looking cameras on a ground robot (pitched 5° down,
 as the sample rig) or a handheld rig (10° down), nadir cameras under a drone, a level sensor hub
-on the telescopic mast of the stop-and-capture AGV (seed 000 Fig. 3; the hub is raised to the
+on the telescopic mast of the stop-and-capture AGV (STF-Inspector Fig. 3; the hub is raised to the
 capture height). A scene can ask for other camera angles (the facade walk looks left and up):
 ``camera_yaw_deg`` / ``camera_pitch_deg`` of :class:`RigConfig`. Camera optical frames are x
 right, y down, z forward (REP 103).
@@ -73,27 +73,27 @@ S = 1_000_000_000
 class RigConfig(BaseModel):
     """How the simulated sensors are mounted and how often they publish."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     camera_pitch_deg: float | None = None
     """Camera elevation, degrees, positive up; None: the platform's (ground −5, handheld −10,
-    drone −90 = nadir, stop-and-capture 0 = the plenum hub is level, seed 000 Sec. 2.1)."""
+    drone −90 = nadir, stop-and-capture 0 = the plenum hub is level, STF-Inspector Sec. 2.1)."""
     camera_yaw_deg: float = Field(0.0, ge=-180, le=180)
     """Camera azimuth from base_link's x axis, degrees, positive left (90: looking left)."""
     lidar_pitch_deg: float = Field(0.0, ge=-90, le=90)
     """Tilt of the LiDAR's spin axis toward base_link +x, degrees: 0 level; 90 spins in the
-    vertical plane across the track (seed 003 Sec. 4.2: the UGV's VLP-16 "mounted upwards"
+    vertical plane across the track (Charron et al. Sec. 4.2: the UGV's VLP-16 "mounted upwards"
     to capture the undersides of infrastructure)."""
     mast_height_m: float | None = Field(None, ge=0)
     """stop_and_capture: height of the sensor hub above base_link (on the floor); None: the
-    capture points' height (the telescopic link reaches 2.0–3.75 m, seed 000 Table 2)."""
+    capture points' height (the telescopic link reaches 2.0–3.75 m, STF-Inspector Table 2)."""
     rgb_distortion: tuple[float, float, float, float, float] = (-0.04, 0.012, 4e-4, -3e-4, 0.0)
     """plumb_bob (k1, k2, p1, p2, k3) of the RGB camera: mild barrel distortion, typical of a
     factory-calibrated RealSense colour camera (|k1| ≲ 0.05)."""
     rates_hz: dict[str, float] = Field(default_factory=dict)
     """Per rig sensor name (``lidar``, ``rgb``, ``thermal``, ...): overrides the table's rate."""
     env_model: Literal["sht31", "dht11"] = "sht31"
-    """Ambient sensor: Sensirion SHT31, or the DHT11 of seed 000's sensor hub (Table 1)."""
+    """Ambient sensor: Sensirion SHT31, or the DHT11 of STF-Inspector's sensor hub (Table 1)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -590,7 +590,7 @@ def _rate(spec: SensorSpec, model: Any) -> float:
 
 
 def _camera(spec: SensorSpec, model: Any, cfg: RigConfig, scale: float) -> PinholeCamera | None:
-    """The camera of an image sensor: the preset's FOV and resolution (seed 001 Eq. 4), scaled;
+    """The camera of an image sensor: the preset's FOV and resolution (TA-Mapping Eq. 4), scaled;
     the RGB camera gets the mild plumb_bob distortion of :class:`RigConfig`."""
     if spec.kind not in ("rgb", "depth", "thermal", "acoustic"):
         return None

@@ -1,6 +1,6 @@
 """A small, realistic sample recording: a quadruped inspection rig walking in a box-shaped room.
 
-The rig is the one of the thermal/acoustic mapping seed (001, Sec. 3.1) with a VLP-16 for the
+The rig is the one of TA-Mapping (Sec. 3.1) with a VLP-16 for the
 LiDAR: a FLIR A70 thermal camera (51 x 39 deg) and a Sorama acoustic camera (90 x 51 deg), an
 IMU, ambient temperature and humidity, and legged odometry. Images are smaller than the real
 cameras' (thermal 160 x 120 instead of 640 x 480, acoustic 64 x 48) to keep files small.
@@ -164,7 +164,7 @@ EXTRINSICS: dict[str, FloatArray] = {
 def _camera_info(
     size: tuple[int, int], fov_deg: tuple[float, float], frame_id: str, stamp_ns: int
 ) -> CameraInfoRecord:
-    # Seed 001, Eq. 4: f = size / (2 tan(FOV / 2)), principal point at the image centre.
+    # TA-Mapping, Eq. 4: f = size / (2 tan(FOV / 2)), principal point at the image centre.
     width, height = size
     fx = width / (2.0 * math.tan(math.radians(fov_deg[0]) / 2.0))
     fy = height / (2.0 * math.tan(math.radians(fov_deg[1]) / 2.0))

@@ -110,7 +110,7 @@ class SimConfig(BaseModel):
     """The simulator's stage config (``anomap sim``); written resolved to
     ``DIR/config.resolved.yaml``."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     scene: str = DEFAULT_SCENE
     """A registered scene (sim/scenes/__init__.py)."""
@@ -374,7 +374,7 @@ class TruthSink(Protocol):
 
 def sensor_stamps(plan: InspectionPlan, sensor: SimSensor, index: int) -> NDArray[np.int64]:
     """Header stamps of a sensor: periodic from its phase; a stop-and-capture rig's cameras and
-    LiDAR capture once per stop instead, one after another (seed 000 Sec. 2.1: "sensors operate
+    LiDAR capture once per stop instead, one after another (STF-Inspector Sec. 2.1: "sensors operate
     sequentially"), ``index`` × 0.2 s after the capture time."""
     captures = plan.platform.capture_times_s
     if captures and sensor.spec.kind in ("lidar", "rgb", "depth", "thermal", "acoustic"):
@@ -757,9 +757,11 @@ def simulate(
 
 
 def _staging_folder(out: Path) -> Path:
+    from anomap.io.atomic import staging_dir
+
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        return Path(tempfile.mkdtemp(prefix=f"{out.name}.partial-", dir=out.parent))
+        return staging_dir(out, prefix=f"{out.name}.partial-")
     except OSError as err:
         msg = f"cannot create {out}: {err.strerror}; check the folder and its permissions"
         raise InputError(msg) from err

@@ -181,12 +181,9 @@ def mask_png_bytes(instance_id: NDArray[np.integer[Any]]) -> bytes:
 
 def read_mask(path: Path | str) -> NDArray[np.uint16]:
     """An instance mask written by :func:`mask_png_bytes`: (H, W) uint16."""
-    import cv2
+    from anomap.io.images import read_image_file
 
-    mask = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if mask is None:
-        msg = f"cannot read the mask {path}; is it a PNG?"
-        raise InputError(msg)
+    mask = read_image_file(path, what="mask", error=InputError, hint="is it a PNG?")
     return np.asarray(mask, dtype=np.uint16)
 
 

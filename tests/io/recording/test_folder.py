@@ -141,7 +141,7 @@ def test_handmade_folder_reads_like_a_bag(handmade: Path) -> None:
     by_topic: dict[str, list[Any]] = {}
     for m in messages:
         by_topic.setdefault(m.topic, []).append(m.record)
-    # CameraInfo right before each image, same stamp; fov intrinsics per seed 001, Eq. 4
+    # CameraInfo right before each image, same stamp; fov intrinsics per TA-Mapping, Eq. 4
     order = [m.topic for m in messages if m.topic.startswith("/thermal")]
     assert order == ["/thermal/camera_info", "/thermal"] * 3
     info = by_topic["/thermal/camera_info"][0]

@@ -1,4 +1,4 @@
-"""The facade scene (seed 002): layout, thermal defects of known outline, truth records."""
+"""The facade scene (IR-SfM): layout, thermal defects of known outline, truth records."""
 
 from __future__ import annotations
 
@@ -116,7 +116,7 @@ def test_layout_depends_only_on_seed(base: Scene) -> None:
 
 
 def test_baseline_defects_are_the_seeds_table_2(base: Scene) -> None:
-    # seed 002 Table 2 (300, 100, 9, 100 cm²) on the scaled building, storeys of Sec. 3.1
+    # IR-SfM Table 2 (300, 100, 9, 100 cm²) on the scaled building, storeys of Sec. 3.1
     got = [(d.kind, round(d.area_m2 or 0, 9), d.extra["storey"]) for d in base.defects]
     assert got == [
         ("water_infiltration", 3.0, 2),
@@ -154,7 +154,7 @@ def test_each_fault_adds_exactly_its_defect(base: Scene) -> None:
 
 def test_thermal_contrasts_follow_the_seed(base: Scene) -> None:
     dt = base.metadata["thermal"]["delta_t_c"]
-    # warmer outside where heat leaks (seed 002 Sec. 3.2, 4.1-4.3); biggest where none is left
+    # warmer outside where heat leaks (IR-SfM Sec. 3.2, 4.1-4.3); biggest where none is left
     assert dt["missing_insulation"] > dt["water_infiltration"] > dt["reduced_thickness"] > 0
     assert dt["reduced_thickness"] > 0.5 and dt["missing_insulation"] < 5.0
     by_label = {pa.label: pa for pa in base.patches}

@@ -1,4 +1,4 @@
-"""The furnace scene (seed 004): pit widths in the seed's classes, measured on the meshes;
+"""The furnace scene (Basmaji et al.): pit widths in the paper's classes, measured on the meshes;
 narrow/wide faults deforming exactly one pit; peepholes; a gap-free floor; the zig-zag route."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The machine-room scene (seed 001): the designed alarm configuration (hot + loud board, hot
+"""The machine-room scene (TA-Mapping): the designed alarm configuration (hot + loud board, hot
 silent radiator, loud cool manipulator, 40 °C display, a floor under the leak), faults,
 determinism and sound meshes."""
 

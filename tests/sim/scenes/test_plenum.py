@@ -1,4 +1,4 @@
-"""The plenum scene (seed 000): determinism, a site per seed, faults changing exactly their
+"""The plenum scene (STF-Inspector): determinism, a site per seed, faults changing exactly their
 object by the recorded amount, wet patches cooling toward the wet-bulb, sound meshes."""
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""The soffit scene (seed 003): garage and bridge, spalls, cracks, delaminations and their truth."""
+"""The soffit scene (Charron et al.): garage and bridge, spalls, cracks, delaminations and their
+truth."""
 
 from __future__ import annotations
 

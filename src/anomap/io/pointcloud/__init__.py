@@ -25,6 +25,7 @@ from typing import Protocol
 
 from anomap.core.pointcloud import PointCloud
 from anomap.errors import FormatError, InputError
+from anomap.inputs import check_input_file
 from anomap.io.pointcloud._common import Encoding
 from anomap.io.pointcloud.e57 import E57Format
 from anomap.io.pointcloud.las import LasFormat
@@ -95,10 +96,7 @@ def read_point_cloud(path: Path | str) -> PointCloud:
     """
     path = Path(path)
     fmt = format_for_path(path)
-    if not path.is_file():
-        what = "is a folder, not a file" if path.is_dir() else "does not exist"
-        msg = f"point-cloud file {path} {what}; check the path"
-        raise InputError(msg)
+    check_input_file(path, what="point-cloud file")
     try:
         return fmt.read(path)
     except OSError as err:

@@ -186,6 +186,40 @@ def _empty_scan(point_fields: Sequence[str]) -> dict[str, NDArray[np.generic]]:
     return {d: np.zeros(0) for d in dims if d in point_fields or d.startswith("cartesian")}
 
 
+def _min_record_bits(points: Any) -> int:
+    """The fewest bits one point of a scan takes in the file: floats are stored whole (32 or 64
+    bits), integers in the bits their declared range needs (a constant takes none)."""
+    from pye57 import libe57
+
+    proto = libe57.StructureNode(points.prototype())
+    bits = 0
+    for i in range(proto.childCount()):
+        node = proto.get(i)
+        kind = node.type()
+        if kind == libe57.E57_FLOAT:
+            bits += 64 if libe57.FloatNode(node).precision() == libe57.E57_DOUBLE else 32
+        elif kind == libe57.E57_INTEGER:
+            n = libe57.IntegerNode(node)
+            bits += (int(n.maximum()) - int(n.minimum())).bit_length()
+        elif kind == libe57.E57_SCALED_INTEGER:
+            n = libe57.ScaledIntegerNode(node)
+            bits += (int(n.maximum()) - int(n.minimum())).bit_length()
+    return bits
+
+
+def _check_point_count(path: Path, index: int, header: Any, file_size: int) -> None:
+    """FormatError when a scan's XML declares more points than the file can hold: pye57
+    allocates the declared count for every field before libE57 reads the first point."""
+    need = header.point_count * _min_record_bits(header.points) // 8
+    if need > file_size:
+        msg = (
+            f"{path}: scan {index} says it holds {header.point_count} points (at least {need} "
+            f"bytes), the file holds {file_size} bytes; the file is truncated or corrupt: "
+            "re-export or re-download it"
+        )
+        raise FormatError(msg)
+
+
 def read_e57(path: Path) -> PointCloud:
     """Every scan of an E57 file merged into one cloud, each moved by its pose into the file frame.
 
@@ -201,8 +235,10 @@ def read_e57(path: Path) -> PointCloud:
         raise FormatError(msg) from err
     try:
         scans = []
+        file_size = path.stat().st_size
         for i in range(e57.scan_count):
             header = e57.get_header(i)
+            _check_point_count(path, i, header, file_size)
             if header.point_count == 0:
                 # libE57 cannot open a reader on an empty points vector.
                 scans.append(_empty_scan(header.point_fields))
@@ -212,6 +248,8 @@ def read_e57(path: Path) -> PointCloud:
                     i, transform=True, intensity=True, colors=True, ignore_missing_fields=True
                 )
             )
+    except FormatError:
+        raise
     except Exception as err:
         msg = (
             f"{path}: scan data of this E57 file cannot be read ({_first_line(err)}); re-export it"

@@ -22,7 +22,9 @@ dimensions of a foreign file (``return_number``, ``scan_angle``, ...) come back 
 
 from __future__ import annotations
 
+import struct
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -49,11 +51,14 @@ _STANDARD: dict[str, np.dtype[np.generic]] = {
 }
 _EXTRA_ALLOWED = [np.dtype(d) for d in ("u1", "i1", "u2", "i2", "u4", "i4", "u8", "i8", "f4", "f8")]
 _RGB_DIMS = ("red", "green", "blue")
+# public header block sizes: LAS 1.2 (the counts this reads are in it) and 1.4 (EVLRs)
+_HEADER_12 = 227
+_HEADER_14 = 375
 _MAX_EXTRA_NAME = 32
 _INT32_MAX = 2**31 - 1
 
 
-def _standard(name: str, values: NDArray[np.generic], dtype: np.dtype[np.generic]) -> NDArray:
+def _standard(name: str, values: NDArray[np.generic], dtype: np.dtype[np.generic]) -> NDArray[Any]:
     cast = values.astype(dtype)
     same = np.array_equal(cast, values, equal_nan=False) if values.size else True
     if not same:
@@ -110,8 +115,8 @@ def write_las(
             f"{rgb.shape[1:]} {rgb.dtype}: convert it, or rename it to keep it as extra dimensions"
         )
         raise InputError(msg)
-    standard: dict[str, NDArray] = {}
-    extra: list[tuple[str, NDArray]] = []
+    standard: dict[str, NDArray[Any]] = {}
+    extra: list[tuple[str, NDArray[Any]]] = []
     for name, values in cloud.fields.items():
         if name in colour_fields:
             continue
@@ -156,13 +161,81 @@ def write_las(
         raise InputError(msg) from err
 
 
+def _check_record_counts(path: Path) -> None:
+    """FormatError when the header's VLR or EVLR count cannot fit in the file.
+
+    laspy reads as many records as the header counts without looking at the file's size, so a
+    count of 4e9 in a 1 KiB file loops (and allocates) for hours. Each VLR has a 54-byte header,
+    each EVLR (LAS 1.4) a 60-byte one; the public header block gives the counts and offsets.
+    """
+    size = path.stat().st_size
+    with path.open("rb") as f:
+        head = f.read(_HEADER_14)
+    if len(head) < _HEADER_12 or head[:4] != b"LASF":
+        return  # laspy says what is wrong with it
+    (header_size,) = struct.unpack_from("<H", head, 94)
+    (n_vlrs,) = struct.unpack_from("<I", head, 100)
+    if n_vlrs * 54 > size - header_size:
+        msg = (
+            f"{path}: header says {n_vlrs} variable-length records (at least {n_vlrs * 54} "
+            f"bytes), the file holds {size} bytes; the file is corrupt: re-export or "
+            "re-download it"
+        )
+        raise FormatError(msg)
+    if head[25] >= 4 and len(head) >= _HEADER_14:
+        (start,) = struct.unpack_from("<Q", head, 235)
+        (n_evlrs,) = struct.unpack_from("<I", head, 243)
+        if n_evlrs and (start > size or n_evlrs * 60 > size - start):
+            msg = (
+                f"{path}: header says {n_evlrs} extended variable-length records from byte "
+                f"{start}, the file holds {size} bytes; the file is corrupt: re-export or "
+                "re-download it"
+            )
+            raise FormatError(msg)
+    if head[104] & 0xC0:  # LAZ: the point format's compression bits
+        (offset,) = struct.unpack_from("<I", head, 96)
+        (record,) = struct.unpack_from("<H", head, 105)
+        _check_chunk_count(path, offset, max(1, record), size)
+
+
+def _check_chunk_count(path: Path, points_at: int, record: int, size: int) -> None:
+    """FormatError when a LAZ chunk table counts more chunks than the file can hold.
+
+    lazrs allocates 16 bytes per counted chunk before it reads one, and aborts the whole
+    process (a Rust allocation failure, no exception) when that fails. Every chunk starts with
+    one raw point record, so the count is at most the file's size over the record size.
+    The table's offset is the int64 at the start of the point data (-1: in the last 8 bytes).
+    """
+    with path.open("rb") as f:
+        f.seek(points_at)
+        raw = f.read(8)
+        if len(raw) < 8:
+            return  # cut before the point data: lazrs says so
+        (table_at,) = struct.unpack("<q", raw)
+        if table_at == -1 and size >= 8:
+            f.seek(size - 8)
+            (table_at,) = struct.unpack("<q", f.read(8))
+        if not 0 <= table_at <= size - 8:
+            return  # no table to read: lazrs decodes the chunks in order
+        f.seek(table_at)
+        _version, chunks = struct.unpack("<II", f.read(8))
+    if chunks * record > size:
+        msg = (
+            f"{path}: the LAZ chunk table says {chunks} chunks, more than a {size}-byte file "
+            "can hold; the file is corrupt: re-export or re-download it"
+        )
+        raise FormatError(msg)
+
+
 def _check_body_size(path: Path) -> None:
     """FormatError when an uncompressed LAS body holds fewer points than its header says."""
     import laspy
 
+    _check_record_counts(path)
     with laspy.open(str(path)) as reader:
         header = reader.header
     if header.are_points_compressed:
+        _check_chunk_table(path, header)
         return  # LAZ chunks are decoded by lazrs, which reports a short body itself
     record = header.point_format.size
     have = max(0, path.stat().st_size - header.offset_to_point_data) // record
@@ -170,6 +243,32 @@ def _check_body_size(path: Path) -> None:
         msg = (
             f"{path}: header says {header.point_count} points ({header.point_count * record} "
             f"bytes), body holds {have}; the file is truncated: re-export or re-download it"
+        )
+        raise FormatError(msg)
+
+
+def _check_chunk_table(path: Path, header: Any) -> None:
+    """FormatError when a LAZ header declares more points than its chunk table holds.
+
+    laspy allocates the header's point count before lazrs decodes a chunk (a lying count of 4e9
+    would ask for 100 GiB); the chunk table says how many points the chunks hold (for fixed-size
+    chunks, at most chunk size times their number). A file without a readable table (cut off
+    before it) is left to lazrs.
+    """
+    import lazrs
+
+    try:
+        vlr = header.vlrs.get("LasZipVlr")[0]
+        with path.open("rb") as f:
+            f.seek(header.offset_to_point_data)
+            table = lazrs.read_chunk_table(f, lazrs.LazVlr(vlr.record_data))
+    except (IndexError, AttributeError, lazrs.LazrsError, OSError, ValueError):
+        return
+    most = sum(int(n) for n, _ in table)
+    if header.point_count > most:
+        msg = (
+            f"{path}: header says {header.point_count} points, its chunk table holds at most "
+            f"{most}; the file is corrupt: re-export or re-download it"
         )
         raise FormatError(msg)
 
@@ -202,8 +301,30 @@ def read_las(path: Path) -> PointCloud:
             if values.any():
                 fields[dim] = np.array(values)
         columns = {name: np.array(las[name]) for name in extra_names}
-    except (laspy.errors.LaspyException, lazrs.LazrsError, ValueError, EOFError) as err:
+    except (
+        laspy.errors.LaspyException,
+        lazrs.LazrsError,
+        ValueError,
+        EOFError,
+        struct.error,
+        OverflowError,
+    ) as err:
+        # laspy parses headers with struct, int.from_bytes and datetime: a damaged one fails
+        # in those
         msg = f"{path}: not a readable LAS/LAZ file ({err}); re-export or re-download it"
+        raise FormatError(msg) from err
+    except MemoryError as err:  # a LAZ without a chunk table to check its point count against
+        msg = (
+            f"{path}: its header declares more points than fit in memory ({err}); the header "
+            "is corrupt: re-export or re-download the file"
+        )
+        raise FormatError(msg) from err
+    except BaseException as err:
+        # lazrs is Rust: a damaged LAZ VLR can make it panic, which pyo3 raises as
+        # PanicException, a BaseException (so that ``except Exception`` does not swallow it)
+        if type(err).__name__ != "PanicException":
+            raise
+        msg = f"{path}: not a readable LAZ file ({err}); re-export or re-download it"
         raise FormatError(msg) from err
     if positions.shape[0] != las.header.point_count:
         msg = (

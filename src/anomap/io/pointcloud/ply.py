@@ -16,6 +16,7 @@ On read, non-vertex elements (faces, edges) are skipped and left out of the clou
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
@@ -152,12 +153,23 @@ def _read_header(path: Path, f: IO[bytes]) -> _Header:
     return _Header(fmt, tuple(elements), newline + 1, buf[: newline + 1].count(b"\n"))
 
 
-def _skip_binary_element(path: Path, f: IO[bytes], element: _Element, order: str) -> None:
+def _skip_binary_element(
+    path: Path, f: IO[bytes], element: _Element, order: str, size: int
+) -> None:
     """Move past an element that comes before the vertices (rare: most files put them first)."""
     if all(p.list_count_type is None for p in element.properties):
         dt = np.dtype([(p.name, order + p.type) for p in element.properties])
         f.seek(dt.itemsize * element.count, 1)
         return
+    # every row holds at least its scalars and list counts: a count the file cannot hold is a
+    # corrupt header, refused before walking billions of rows
+    min_row = sum(np.dtype(p.list_count_type or p.type).itemsize for p in element.properties)
+    if element.count * min_row > size - f.tell():
+        raise corrupt(
+            path,
+            f"header says {element.count} {element.name!r} rows (at least "
+            f"{element.count * min_row} bytes), body holds {max(0, size - f.tell())} bytes",
+        )
     # List properties have a per-row length, so the rows must be walked one by one.
     for _ in range(element.count):
         for p in element.properties:
@@ -226,8 +238,19 @@ def read_ply(path: Path) -> PointCloud:
         f.seek(header.body_offset)
         columns: dict[str, NDArray[np.generic]]
         if order:
+            size = os.fstat(f.fileno()).st_size
             for e in header.elements[:idx]:
-                _skip_binary_element(path, f, e, order)
+                _skip_binary_element(path, f, e, order, size)
+            # checked against the file's size before numpy allocates what the header declares
+            # (a header of 4e9 vertices would ask for 100 GiB)
+            have = max(0, size - f.tell())
+            if vertex.count * dt.itemsize > have:
+                raise corrupt(
+                    path,
+                    f"header says {vertex.count} vertices ({vertex.count * dt.itemsize} bytes), "
+                    f"body holds {have // dt.itemsize} ({have} bytes)",
+                    fix="the file is truncated or its header is corrupt: re-export it",
+                )
             arr = np.fromfile(f, dtype=dt, count=vertex.count)
             if arr.shape[0] < vertex.count:
                 raise corrupt(

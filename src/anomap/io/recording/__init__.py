@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from anomap.errors import FormatError, RecordingError
+from anomap.inputs import check_input_file
 from anomap.io.recording.base import (
     Damage,
     Message,
@@ -84,6 +85,8 @@ def detect_format(path: Path | str) -> RecordingFormat:
             "files (ROS 2) or recording.yaml (anomap folder format, docs/folder-format.md)"
         )
         raise FormatError(msg)
+    # a device or FIFO would block (or never end) the read that sniffs the magic
+    check_input_file(path, what="recording")
     fmt = _sniff(path)
     if fmt is None:
         msg = f"{path} is not a recording anomap can read; it reads {READABLE_FORMATS}"

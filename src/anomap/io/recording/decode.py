@@ -104,7 +104,10 @@ def _pose_matrix(position: Any, orientation: Any) -> NDArray[np.float64]:
     n2 = x * x + y * y + z * z + w * w
     if not (math.isfinite(n2) and math.isfinite(px + py + pz)) or n2 < 1e-18:
         # the batch path raises the precise error
-        return _transform_matrices(np.array([[px, py, pz]]), np.array([[x, y, z, w]]))[0]
+        result: NDArray[np.float64] = _transform_matrices(
+            np.array([[px, py, pz]]), np.array([[x, y, z, w]])
+        )[0]
+        return result
     s = 2.0 / n2
     return np.array(
         [
@@ -245,20 +248,14 @@ _DEPTH_HEADER = struct.Struct("<iff")
 
 
 def _imdecode(buffer: NDArray[np.uint8], what: str) -> NDArray[Any]:
-    import cv2
+    from anomap.io.images import decode_image
 
-    try:
-        decoded = cv2.imdecode(buffer, cv2.IMREAD_UNCHANGED)
-    except cv2.error as err:
-        msg = f"cannot decode {what} ({buffer.size} bytes): {err}; the message is corrupt"
-        raise DecodeError(msg) from err
-    if decoded is None:
-        msg = (
-            f"cannot decode {what} ({buffer.size} bytes): the data is corrupt or not an image "
-            "OpenCV can read (jpeg, png)"
-        )
-        raise DecodeError(msg)
-    return np.asarray(decoded)
+    return decode_image(
+        buffer,
+        name=f"{what} ({buffer.size} bytes)",
+        error=DecodeError,
+        hint="the data is corrupt or not an image OpenCV can read (jpeg, png)",
+    )
 
 
 def _decoded_encoding(pixels: NDArray[Any], original: str) -> str:

@@ -601,5 +601,6 @@ def _cast(values: NDArray[np.generic], dtype: str) -> NDArray[np.generic]:
     target = np.dtype(dtype)
     if np.issubdtype(target, np.integer) and not np.issubdtype(values.dtype, np.integer):
         info = np.iinfo(target)
-        return np.clip(np.rint(values), info.min, info.max).astype(target)
+        result: NDArray[np.generic] = np.clip(np.rint(values), info.min, info.max).astype(target)
+        return result
     return np.asarray(values).astype(target)

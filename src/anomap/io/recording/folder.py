@@ -33,7 +33,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from anomap.config.loading import parse_yaml
+from anomap.config.loading import parse_yaml, yaml_error_text
 from anomap.core.records import (
     CameraInfoRecord,
     ImageRecord,
@@ -52,6 +52,7 @@ from anomap.errors import (
     FormatError,
     InputError,
     RecordingError,
+    warn_once,
 )
 from anomap.io.recording.base import (
     Damage,
@@ -320,7 +321,8 @@ class FolderRecording:
                 progress(done, total)
         for topic, (count, first) in sorted(skipped.items()):
             msg = f"left out {count} unreadable message(s) of {topic} (first: {first})"
-            warnings.warn(msg, DamagedRecordingWarning, stacklevel=2)
+            # once per damaged file, however many stages (and workers) read the topic
+            warn_once(msg, DamagedRecordingWarning, key=f"{self.path}: {first}", stacklevel=2)
 
     @property
     def damage(self) -> Damage | None:
@@ -507,23 +509,30 @@ def _list_stamped_files(
 
 
 def _load_scan(sensor: FolderSensor, path: Path, stamp: int) -> SensorRecord:
+    from anomap.core.pointcloud import PointCloud
     from anomap.io.pointcloud import read_point_cloud
 
-    return ScanRecord(stamp, sensor.frame_id, read_point_cloud(path))
+    cloud = read_point_cloud(path)
+    # NaN x/y/z is a driver's "no return", dropped silently as decode_pointcloud2 drops it
+    keep = np.isfinite(cloud.positions).all(axis=1)
+    if not bool(keep.all()):
+        cloud = PointCloud(cloud.positions[keep], {k: v[keep] for k, v in cloud.fields.items()})
+    return ScanRecord(stamp, sensor.frame_id, cloud)
 
 
 def _load_image(sensor: FolderSensor, path: Path, stamp: int) -> SensorRecord:
+    from anomap.io.images import check_npy_header, read_image_file
+
     if path.suffix.lower() == ".npy":
-        pixels: NDArray[Any] = np.load(path, allow_pickle=False)
+        check_npy_header(path)
+        try:
+            pixels: NDArray[Any] = np.load(path, allow_pickle=False)
+        except (ValueError, OSError) as err:
+            msg = f"cannot read image {path} as a .npy array ({err}); the file is damaged"
+            raise FormatError(msg) from err
         encoding = sensor.encoding or _infer_encoding(pixels, path)
         return ImageRecord(stamp, sensor.frame_id, encoding, pixels)
-    import cv2
-
-    loaded = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if loaded is None:
-        msg = f"cannot decode image {path}; the file is damaged or not an image"
-        raise FormatError(msg)
-    pixels = np.asarray(loaded)
+    pixels = read_image_file(path, hint="the file is damaged or not an image")
     encoding = sensor.encoding or _infer_encoding(pixels, path)
     # Image files hold blue-green-red; the message holds the channel order its encoding names.
     if encoding in ("rgb8", "rgb16") and pixels.ndim == 3:
@@ -760,9 +769,13 @@ def _never() -> SensorRecord:
 
 def _read_yaml(path: Path) -> dict[str, Any]:
     try:
-        data = parse_yaml(path.read_text(encoding="utf-8"))
+        data = parse_yaml(path.read_text(encoding="utf-8"), source=str(path))
     except yaml.YAMLError as err:
-        msg = f"{path} is not valid YAML ({err}); fix the file"
+        # one line: PyYAML's own text spans several and names no file
+        msg = f"{path}: invalid YAML{yaml_error_text(err)}; fix the file"
+        raise RecordingError(msg) from err
+    except UnicodeDecodeError as err:
+        msg = f"{path} is not a UTF-8 text file ({err}); fix the file"
         raise RecordingError(msg) from err
     if data is None:
         data = {}
@@ -871,7 +884,7 @@ def _camera_from_yaml(
         width, height = int(intr["width"]), int(intr["height"])
         model = intr.get("model", "pinhole")
         if model == "fov":
-            # Seed 001, Eq. 4: f = size / (2 tan(FOV / 2)), principal point at the centre.
+            # TA-Mapping, Eq. 4: f = size / (2 tan(FOV / 2)), principal point at the centre.
             fx = width / (2.0 * np.tan(np.radians(float(intr["hfov_deg"])) / 2.0))
             fy = height / (2.0 * np.tan(np.radians(float(intr["vfov_deg"])) / 2.0))
             cx, cy = width / 2.0, height / 2.0

@@ -115,23 +115,32 @@ def _normalize_msgtype(typ: str) -> str:
     return str(normalize_msgtype(typ))
 
 
-def _partial_decompress(compression: str, data: bytes, complete: bool) -> bytes:
-    """Decompress a chunk; for a chunk cut off by the end of the file, as much as decodes."""
+def _partial_decompress(compression: str, data: bytes, complete: bool, size: int) -> bytes:
+    """Decompress a chunk; for a chunk cut off by the end of the file, as much as decodes.
+
+    ``size`` is the chunk header's uncompressed size: no more is decoded, so a chunk that would
+    inflate without end (a bz2 or lz4 bomb) stops there instead of filling memory."""
     if compression == "none":
         return data
     if compression == "bz2":
         if complete:
-            return bz2.decompress(data)
-        return bz2.BZ2Decompressor().decompress(data)
+            whole = bz2.BZ2Decompressor()
+            out = whole.decompress(data, max_length=size)
+            if not whole.eof and len(out) < size:
+                raise ValueError("the bz2 stream ends before the chunk's data")
+            return out
+        return bz2.BZ2Decompressor().decompress(data, max_length=size)
     if compression == "lz4":
         try:
             lz4frame: Any = importlib.import_module("lz4.frame")
         except ImportError as err:
             msg = "this bag has lz4-compressed chunks; install the lz4 package (pip install lz4)"
             raise RecordingError(msg) from err
-        if complete:
-            return bytes(lz4frame.decompress(data))
-        return bytes(lz4frame.LZ4FrameDecompressor().decompress(data))
+        frame = lz4frame.LZ4FrameDecompressor()
+        out = bytes(frame.decompress(data, max_length=size))
+        if complete and not frame.eof and len(out) < size:
+            raise ValueError("the lz4 frame ends before the chunk's data")
+        return out
     raise _StopScanError(
         f"a chunk uses compression {compression!r}, which ROS 1 bags do not define"
     )
@@ -205,9 +214,11 @@ class Ros1Scanner:
                 op = fields["op"][0]
                 try:
                     if op == OP_CHUNK:
-                        compression = fields.get("compression", b"none").decode()
+                        compression = fields.get("compression", b"none").decode("latin-1")
+                        # without a size field, at most the ROS 1 record limit (u32)
+                        inflated = _u32(fields, "size") if "size" in fields else 0xFFFFFFFF
                         try:
-                            body = _partial_decompress(compression, data, complete)
+                            body = _partial_decompress(compression, data, complete, inflated)
                         except (OSError, ValueError, RuntimeError, EOFError) as err:
                             raise _StopScanError(
                                 f"a {compression} chunk does not decompress ({err})"

@@ -33,6 +33,7 @@ from anomap.errors import (
     FormatError,
     InputError,
     RecordingError,
+    warn_once,
 )
 from anomap.io.recording import detect_format
 from anomap.io.recording.base import (
@@ -427,13 +428,19 @@ def _zstd_decompress_one(data: bytes) -> bytes:
     return bytes(_zstd_decompressor().decompress(data))
 
 
-def _decompress_partial(compression: str, data: bytes, *, complete: bool) -> bytes:
-    """Decompress MCAP chunk records; from a chunk cut off by the file end, what decodes."""
+def _decompress_partial(compression: str, data: bytes, *, complete: bool, size: int) -> bytes:
+    """Decompress MCAP chunk records; from a chunk cut off by the file end, what decodes.
+
+    At most ``size`` bytes (the chunk's uncompressed size) are decoded, so a chunk that would
+    inflate without end stops there instead of filling memory."""
     if compression == "":
         return data
     if compression == "zstd":
         try:
-            return bytes(_zstd_decompressor().decompress(data))
+            zstd = _zstd_decompressor()
+            if hasattr(zstd, "needs_input"):  # compression.zstd and its backport take a bound
+                return bytes(zstd.decompress(data, max_length=size))
+            return bytes(zstd.decompress(data))[:size]
         except Exception as err:
             if complete:
                 raise ValueError(f"zstd chunk does not decompress: {err}") from err
@@ -445,7 +452,7 @@ def _decompress_partial(compression: str, data: bytes, *, complete: bool) -> byt
             msg = "this recording has lz4-compressed chunks; install the lz4 package"
             raise RecordingError(msg) from err
         try:
-            return bytes(lz4frame.LZ4FrameDecompressor().decompress(data))
+            return bytes(lz4frame.LZ4FrameDecompressor().decompress(data, max_length=size))
         except RuntimeError as err:
             if complete:
                 raise ValueError(f"lz4 chunk does not decompress: {err}") from err
@@ -533,7 +540,7 @@ class _McapScanner:
         (records_len,) = _U64.unpack_from(view, pos)
         records = bytes(view[pos + 8 : pos + 8 + records_len])
         complete = complete and len(records) == records_len
-        out = _decompress_partial(compression, records, complete=complete)
+        out = _decompress_partial(compression, records, complete=complete, size=uncompressed_size)
         if complete:
             if len(out) != uncompressed_size:
                 raise ValueError(
@@ -754,17 +761,24 @@ def _natural_key(path: Path) -> tuple[Any, ...]:
 def _read_metadata(path: Path) -> dict[str, Any]:
     import yaml
 
-    from anomap.config.loading import parse_yaml
+    from anomap.config.loading import parse_yaml, yaml_error_text
 
     try:
-        data = parse_yaml(path.read_text(encoding="utf-8"))
+        # rosbag2 wrote it, not the user: read it as leniently as rosbag2 itself does
+        data = parse_yaml(path.read_text(encoding="utf-8"), unique_keys=False)
         info = data["rosbag2_bagfile_information"]
         if not isinstance(info, dict):
             raise TypeError("rosbag2_bagfile_information is not a mapping")
-    except (OSError, yaml.YAMLError, KeyError, TypeError) as err:
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError) as err:
+        # one line: PyYAML's own text spans several and names no file
+        problem = str(err)
+        if isinstance(err, yaml.YAMLError):
+            problem = f"invalid YAML{yaml_error_text(err)}"
+        elif isinstance(err, KeyError):
+            problem = f"no key {err}"
         msg = (
-            f"{path} is not a readable rosbag2 metadata file ({err}); delete or move it away and "
-            "anomap reads the .db3/.mcap files of the folder directly"
+            f"{path} is not a readable rosbag2 metadata file ({problem}); delete or move it "
+            "away and anomap reads the .db3/.mcap files of the folder directly"
         )
         raise RecordingError(msg) from err
     return info
@@ -1142,11 +1156,13 @@ class RosbagRecording:
         if self._warned:
             return
         self._warned = True
-        warnings.warn(
+        # once per damage, not per read: inspect reads the file in several stages and a worker
+        warn_once(
             f"{damage.reason}. Read {damage.messages_read} messages, the last logged at "
             f"{damage.last_good_stamp_ns} ns; what follows is lost. Copy the recording again if "
             "the original is intact; otherwise use what was read.",
             DamagedRecordingWarning,
+            key=f"{self.path}: {damage.reason}",
             stacklevel=4,
         )
 

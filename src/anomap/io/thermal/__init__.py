@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 
 from anomap.core.radiometry import raw_to_object_temperature_c
 from anomap.errors import FormatError, InputError
+from anomap.inputs import read_input_bytes
 from anomap.io.thermal.flir import FlirFrame, fff_from_jpeg, parse_fff
 from anomap.io.thermal.palette import palette_to_temperature
 from anomap.io.thermal.records import (
@@ -67,11 +68,7 @@ def read_thermal(path: Path | str, *, overrides: ThermalOverrides | None = None)
     p = Path(path)
     ov = overrides or ThermalOverrides()
     _check_overrides(ov)
-    try:
-        data = p.read_bytes()
-    except OSError as err:
-        msg = f"{p}: cannot read the thermal image ({err.strerror or err})"
-        raise InputError(msg) from err
+    data = read_input_bytes(p, what="thermal image")
     name = str(p)
     if data[:2] == b"\xff\xd8":
         from anomap.io.thermal.flir import has_flir_segments
@@ -86,7 +83,7 @@ def read_thermal(path: Path | str, *, overrides: ThermalOverrides | None = None)
     if data[:8] == _PNG_SIG:
         return _from_array(_decode_image(data, name), ov, p, name)
     if data[:4] in _TIFF_SIGS:
-        return _from_array(_read_tiff(p), ov, p, name)
+        return _from_array(_read_tiff(data, name), ov, p, name)
     if _looks_like_text(data):
         return _from_csv(data, ov, p, name)
     msg = f"{name}: not a thermal image; expected {_EXPECTED}"
@@ -94,25 +91,36 @@ def read_thermal(path: Path | str, *, overrides: ThermalOverrides | None = None)
 
 
 def _check_overrides(ov: ThermalOverrides) -> None:
-    problems = []
-    if ov.emissivity is not None and not 0.0 < ov.emissivity <= 1.0:
-        problems.append(f"emissivity {ov.emissivity} (must be in (0, 1])")
-    if ov.window_transmission is not None and not 0.0 < ov.window_transmission <= 1.0:
-        problems.append(f"window transmission {ov.window_transmission} (must be in (0, 1])")
-    if ov.distance_m is not None and not ov.distance_m >= 0.0:
-        problems.append(f"distance {ov.distance_m} m (must be >= 0)")
-    if ov.relative_humidity_pct is not None and not 0.0 <= ov.relative_humidity_pct <= 100.0:
-        problems.append(f"humidity {ov.relative_humidity_pct} % (must be 0-100)")
-    for label, value in (
-        ("reflected temperature", ov.reflected_temp_c),
-        ("atmospheric temperature", ov.atmospheric_temp_c),
-        ("window temperature", ov.window_temp_c),
-    ):
-        if value is not None and not (np.isfinite(value) and value > -_KELVIN_0C):
-            problems.append(f"{label} {value} °C (must be above absolute zero)")
+    problems = _parameter_problems({f: getattr(ov, f) for f in _OBJECT_FIELDS})
     if problems:
         msg = "invalid thermal override: " + "; ".join(problems)
         raise InputError(msg)
+
+
+def _parameter_problems(values: dict[str, float | None]) -> list[str]:
+    """What is out of its physical range among object parameters (None: not given)."""
+    problems = []
+    emissivity = values["emissivity"]
+    transmission = values["window_transmission"]
+    distance = values["distance_m"]
+    humidity = values["relative_humidity_pct"]
+    if emissivity is not None and not 0.0 < emissivity <= 1.0:
+        problems.append(f"emissivity {emissivity} (must be in (0, 1])")
+    if transmission is not None and not 0.0 < transmission <= 1.0:
+        problems.append(f"window transmission {transmission} (must be in (0, 1])")
+    if distance is not None and not (np.isfinite(distance) and distance >= 0.0):
+        problems.append(f"distance {distance} m (must be >= 0)")
+    if humidity is not None and not 0.0 <= humidity <= 100.0:
+        problems.append(f"humidity {humidity} % (must be 0-100)")
+    for label, key in (
+        ("reflected temperature", "reflected_temp_c"),
+        ("atmospheric temperature", "atmospheric_temp_c"),
+        ("window temperature", "window_temp_c"),
+    ):
+        value = values[key]
+        if value is not None and not (np.isfinite(value) and value > -_KELVIN_0C):
+            problems.append(f"{label} {value} °C (must be above absolute zero)")
+    return problems
 
 
 def _from_flir(
@@ -121,9 +129,18 @@ def _from_flir(
     params = {f: getattr(frame, f) for f in _OBJECT_FIELDS}
     overridden = tuple(f for f in _OBJECT_FIELDS if getattr(ov, f) is not None)
     params.update({f: getattr(ov, f) for f in overridden})
-    temp = raw_to_object_temperature_c(
-        frame.raw, planck=frame.planck, atmosphere=frame.atmosphere, **params
-    )
+    _check_flir_values(frame, params, path)
+    # constants in range can still overflow for some pixels: those are NaN, not warnings
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        temp = raw_to_object_temperature_c(
+            frame.raw, planck=frame.planck, atmosphere=frame.atmosphere, **params
+        )
+    if frame.raw.size and not np.isfinite(temp).any():
+        msg = (
+            f"{path}: the FLIR constants give no temperature for any pixel (Planck "
+            f"{frame.planck}); the file is damaged: use the camera's original"
+        )
+        raise FormatError(msg)
     meta = ThermalMetadata(
         camera_model=frame.camera_model,
         planck=frame.planck,
@@ -147,27 +164,39 @@ def _from_flir(
     )
 
 
-def _decode_image(data: bytes, name: str) -> NDArray[np.generic]:
-    import cv2
-
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        msg = f"{name}: the image cannot be decoded (damaged file?); expected {_EXPECTED}"
+def _check_flir_values(frame: FlirFrame, params: dict[str, float], path: Path) -> None:
+    """FormatError when a value the temperatures come from is not a number or out of its
+    physical range (after the overrides): a damaged CameraInfo gives NaN or nonsense."""
+    constants = {
+        f"{group} {k}": v
+        for group in ("planck", "atmosphere")
+        for k, v in vars(getattr(frame, group)).items()
+    }
+    problems = [f"{k} {v}" for k, v in constants.items() if not np.isfinite(v)]
+    problems += _parameter_problems(dict(params))
+    if problems:
+        msg = (
+            f"{path}: the FLIR CameraInfo holds unusable values ({'; '.join(problems[:3])}); "
+            "the file is damaged: use the camera's original, or override them (--emissivity, "
+            "--distance-m, ...)"
+        )
         raise FormatError(msg)
+
+
+def _decode_image(data: bytes, name: str) -> NDArray[np.generic]:
+    from anomap.io.images import decode_image
+
+    img = decode_image(data, name=name, hint=f"the file is damaged? expected {_EXPECTED}")
     if img.ndim == 3:
         # OpenCV decodes colour as BGR(A); palettes are RGB
         img = img[:, :, 2::-1] if img.shape[2] >= 3 else img[:, :, 0]
     return np.ascontiguousarray(img)
 
 
-def _read_tiff(path: Path) -> NDArray[np.generic]:
-    import tifffile
+def _read_tiff(data: bytes, name: str) -> NDArray[np.generic]:
+    from anomap.io.images import decode_tiff
 
-    try:
-        return np.asarray(tifffile.imread(path))
-    except Exception as err:  # tifffile raises many kinds on damaged files
-        msg = f"{path}: the TIFF cannot be read ({err}); expected {_EXPECTED}"
-        raise FormatError(msg) from err
+    return decode_tiff(data, name=name, hint=f"expected {_EXPECTED}")
 
 
 def _from_array(

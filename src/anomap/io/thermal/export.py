@@ -3,7 +3,6 @@ defects as JSON and their overlay as PNG."""
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
@@ -13,6 +12,7 @@ from numpy.typing import ArrayLike
 
 from anomap.errors import InputError
 from anomap.io.atomic import atomic_path, atomic_write_bytes, atomic_write_text
+from anomap.io.jsonfile import write_json
 
 TemperatureFormat = Literal["tiff", "csv"]
 
@@ -69,7 +69,7 @@ def write_defects_json(
         "width": int(shape[1]),
         "defects": list(defects),
     }
-    return atomic_write_text(path, json.dumps(doc, indent=1) + "\n")
+    return write_json(path, doc, indent=1)
 
 
 def write_png(path: Path | str, image_rgb: ArrayLike) -> Path:

@@ -147,24 +147,18 @@ def _raw_image(rec: bytes, subtype: int, name: str) -> NDArray[np.uint16]:
     width, height = struct.unpack(order + "HH", rec[2:6])
     body = rec[32:]
     if body[:8] == _PNG_SIG:
-        import cv2
+        from anomap.io.images import decode_image
 
-        img = cv2.imdecode(np.frombuffer(body, np.uint8), cv2.IMREAD_UNCHANGED)
-        if img is None or img.dtype != np.uint16 or img.ndim != 2:
+        img = decode_image(body, name=f"{name} (FLIR raw PNG)", hint="the file is damaged")
+        if img.dtype != np.uint16 or img.ndim != 2:
             msg = f"{name}: FLIR raw PNG cannot be decoded as a 16-bit grey image"
             raise FormatError(msg)
         # FLIR writes the PNG samples little-endian although PNG is big-endian
         img = img.byteswap()
     elif body[:4] in (b"II*\x00", b"MM\x00*"):
-        import io
+        from anomap.io.images import decode_tiff
 
-        import tifffile
-
-        try:
-            img = np.asarray(tifffile.imread(io.BytesIO(body)))
-        except Exception as err:  # tifffile raises many kinds on damaged data
-            msg = f"{name}: FLIR raw TIFF cannot be decoded ({err})"
-            raise FormatError(msg) from err
+        img = decode_tiff(body, name=f"{name} (FLIR raw TIFF)", hint="the file is damaged")
     else:
         count = width * height
         if len(body) < 2 * count:

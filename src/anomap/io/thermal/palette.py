@@ -146,7 +146,7 @@ def _to_space(rgb: NDArray[np.float64], space: Literal["lab", "rgb"]) -> NDArray
     import cv2
 
     lab = cv2.cvtColor((rgb / 255.0).astype(np.float32)[None, :, :], cv2.COLOR_RGB2Lab)
-    return lab[0].astype(np.float64)
+    return np.asarray(lab[0], dtype=np.float64)
 
 
 def palette_to_temperature(
@@ -204,7 +204,7 @@ def palette_to_temperature(
     temp = t_min_c + level / (levels - 1) * (t_max_c - t_min_c)
     if max_distance is not None:
         temp = np.where(dist <= max_distance, temp, np.nan)
-    return temp[inverse.reshape(-1)].reshape(h, w).astype(np.float32)
+    return np.asarray(temp[inverse.reshape(-1)].reshape(h, w), dtype=np.float32)
 
 
 def _nearest_level(
@@ -251,4 +251,4 @@ def temperature_to_palette(
     temp = np.nan_to_num(np.asarray(temperature_c, dtype=np.float64), nan=t_min_c)
     frac = np.clip((temp - t_min_c) / (t_max_c - t_min_c), 0.0, 1.0)
     idx = np.rint(frac * (table.shape[0] - 1)).astype(np.int64)
-    return np.clip(np.rint(table[idx]), 0, 255).astype(np.uint8)
+    return np.asarray(np.clip(np.rint(table[idx]), 0, 255), dtype=np.uint8)

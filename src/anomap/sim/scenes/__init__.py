@@ -76,7 +76,7 @@ SCENES: dict[str, SceneSpec] = {
         "anomap.sim.scenes.plenum",
         "ceiling plenum above an inspection opening: beams, pipes, ducts; displacement, "
         "foreign objects, water leaks",
-        "seed 000 (STF-Inspector)",
+        "STF-Inspector",
         # eight angles of the rotation platform (the scene's capture_yaw_steps); the DHT11
         platform_defaults={"captures_per_point": 8},
         rig_defaults={"env_model": "dht11"},
@@ -85,13 +85,13 @@ SCENES: dict[str, SceneSpec] = {
         "machine_room",
         "anomap.sim.scenes.machine_room",
         "machine room walked by a quadruped: hot spots and air leaks on machines",
-        "seed 001 (thermal/acoustic mapping)",
+        "TA-Mapping (thermal/acoustic mapping)",
     ),
     "furnace": SceneSpec(
         "furnace",
         "anomap.sim.scenes.furnace",
         "anode baking furnace floor surveyed by a drone: narrow and wide pits",
-        "seed 004 (furnace pit survey)",
+        "Basmaji et al. (furnace pit survey)",
         # The whole floor (48 pits, 11 x 32 m) at the seed's 1.5 m with 80 %/60 % overlaps is
         # a 31 min flight and a 70 GB recording. A default run records the survey's first
         # minute: half of its first lane, along the western flue wall, with the first pits of
@@ -102,14 +102,14 @@ SCENES: dict[str, SceneSpec] = {
         "facade",
         "anomap.sim.scenes.facade",
         "building facade: subsurface defects seen by a thermal camera",
-        "seed 002 (IR-SfM)",
+        "IR-SfM",
     ),
     "soffit": SceneSpec(
         "soffit",
         "anomap.sim.scenes.soffit",
         "bridge soffit / parking garage ceiling: spalls, cracks, delaminations",
-        "seed 003 (SLAM-centric inspection)",
-        # seed 003 Sec. 4.2: the UGV's RGB, IR camera and VLP-16 are "mounted upwards"
+        "Charron et al. (SLAM-centric inspection)",
+        # Charron et al. Sec. 4.2: the UGV's RGB, IR camera and VLP-16 are "mounted upwards"
         rig_defaults={"camera_pitch_deg": 90.0, "lidar_pitch_deg": 90.0},
     ),
 }

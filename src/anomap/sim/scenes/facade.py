@@ -1,7 +1,7 @@
 """Facade: an insulated building envelope heated from inside, with subsurface defects of known
-outline (seed 002, IR-SfM).
+outline (IR-SfM).
 
-The site of the IR-SfM paper (seed 002, Sec. 3.1), built full size: a three-storey building
+The site of the IR-SfM paper (Sec. 3.1), built full size: a three-storey building
 "coated with a 2.5·10⁻² m thick insulation material with thermal conductivity k equal to
 0.025 W m⁻¹ K⁻¹", with defects "simulating water infiltration (top story), lack of insulation
 (middle story), and reduced thickness of the insulation material (bottom story)", uninsulated
@@ -103,11 +103,11 @@ FloatArray = NDArray[np.float64]
 
 NAME = "facade"
 FAULT_KINDS: tuple[str, ...] = ("water_infiltration", "missing_insulation", "reduced_thickness")
-#: Seed 002 Sec. 3.1/4.1: the first test moves a hand-held IR camera round the building on a
+#: IR-SfM Sec. 3.1/4.1: the first test moves a hand-held IR camera round the building on a
 #: spiral; full size, an inspector walks round the street corner (``drone_lawnmower`` is a nadir
 #: survey, not a facade survey).
 DEFAULT_PLATFORM = "handheld_walk"
-#: Seed 002 Sec. 3.1: Zenmuse XT2, 640 × 512 thermal (45° × 37°, NETD 50 mK) with a visible
+#: IR-SfM Sec. 3.1: Zenmuse XT2, 640 × 512 thermal (45° × 37°, NETD 50 mK) with a visible
 #: camera; Fig. 7: the temperature matrix uses the ambient temperature (``env``).
 DEFAULT_SENSORS: tuple[str, ...] = ("thermal_640x512", "rgb", "imu", "env")
 
@@ -116,11 +116,11 @@ Storey = Literal["bottom", "middle", "top"]
 
 @dataclass(frozen=True)
 class FacadeParams:
-    """Every size and temperature of the facade; defaults cite seed 002 (Puliti et al. 2021)."""
+    """Every size and temperature of the facade; defaults cite IR-SfM (Puliti et al. 2021)."""
 
     # -- building (layout; drawn ranges use the seed's random stream) ----------------------------
     n_storeys: int = 3
-    """Seed 002 Sec. 3.1: "a three-story scaled building"."""
+    """IR-SfM Sec. 3.1: "a three-story scaled building"."""
     storey_height_m: float = 3.0
     """A full-size storey (the seed's scaled model × ``model_scale``)."""
     model_scale: float = 10.0
@@ -147,9 +147,9 @@ class FacadeParams:
 
     # -- envelope and climate (thermal model) ----------------------------------------------------
     inside_temperature_c: float = 21.0
-    """Heated from inside (seed 002 Sec. 3.1: a heater simulates the HVAC system)."""
+    """Heated from inside (IR-SfM Sec. 3.1: a heater simulates the HVAC system)."""
     outside_temperature_c: float = 0.0
-    """Winter (seed 002 Sec. 2.1: inspect when the temperature difference is largest, in winter,
+    """Winter (IR-SfM Sec. 2.1: inspect when the temperature difference is largest, in winter,
     on a cloudy windless day, at dusk or dawn)."""
     outside_jitter_c: float = 1.0
     """Nuisance per (seed, state): the outside air varies by ± this."""
@@ -158,9 +158,9 @@ class FacadeParams:
     sky_depression_c: float = 3.0
     """Reflected (apparent sky and surroundings) temperature below the air: an overcast sky."""
     insulation_thickness_m: float = 0.025
-    """Seed 002 Sec. 3.1: "2.5·10⁻² m thick insulation"."""
+    """IR-SfM Sec. 3.1: "2.5·10⁻² m thick insulation"."""
     insulation_conductivity_w_mk: float = 0.025
-    """Seed 002 Sec. 3.1: "thermal conductivity k equal to 0.025 W m⁻¹ K⁻¹"."""
+    """IR-SfM Sec. 3.1: "thermal conductivity k equal to 0.025 W m⁻¹ K⁻¹"."""
     masonry_resistance_m2k_w: float = 0.25
     """The wall behind the insulation (about 0.2 m of brick masonry; not in the seed)."""
     inside_surface_resistance_m2k_w: float = 0.13
@@ -169,7 +169,7 @@ class FacadeParams:
     """Calm air (h ≈ 10 W m⁻² K⁻¹: convection + radiation), the seed's windless inspection day;
     EN ISO 6946's 0.04 is for 4 m/s wind."""
     window_u_w_m2k: float = 2.8
-    """Seed 002 Sec. 3.1: "uninsulated windows" (plain double glazing)."""
+    """IR-SfM Sec. 3.1: "uninsulated windows" (plain double glazing)."""
     frame_u_w_m2k: float = 1.8
 
     # -- defects -----------------------------------------------------------------------------
@@ -179,7 +179,7 @@ class FacadeParams:
         ("missing_insulation", 9e-4, "middle"),
         ("reduced_thickness", 100e-4, "bottom"),
     )
-    """(kind, area of the seed's model in m², storey): seed 002 Table 2 (water infiltration 300,
+    """(kind, area of the paper's model in m², storey): IR-SfM Table 2 (water infiltration 300,
     lack of insulation large 100 and small 9, reduced thickness 100 cm²) and Sec. 3.1 (storeys);
     scaled by ``model_scale²``. The water infiltration is "rectangular-shaped" (Sec. 4.1), 4:3
     wide; the others are square."""
@@ -201,14 +201,14 @@ class FacadeParams:
     defect_clearance_m: float = 0.1
     """Least gap between a defect (its soft edge included) and any opening, strip or defect."""
     thermal_bridge_height_m: float = 0.3
-    """Slab-edge thermal bridges between storeys (seed 002 Sec. 4.1: "thermal bridges between
+    """Slab-edge thermal bridges between storeys (IR-SfM Sec. 4.1: "thermal bridges between
     stories ... are visible"): strips of this height at each floor."""
     thermal_bridge_insulation_fraction: float = 0.5
     roof_gap_height_m: float = 0.15
-    """Seed 002 Sec. 3.1/4.1: "gaps underneath the roof" cast a thermal shadow."""
+    """IR-SfM Sec. 3.1/4.1: "gaps underneath the roof" cast a thermal shadow."""
     roof_gap_insulation_fraction: float = 0.3
     heater_radius_m: float = 0.6
-    """Seed 002 Sec. 4.1: "the heater's thermal shadow" on the first storey (a Gaussian disk)."""
+    """IR-SfM Sec. 4.1: "the heater's thermal shadow" on the first storey (a Gaussian disk)."""
     heater_excess_c: float = 15.0
     """The air at the heater is this much warmer than the room."""
 
@@ -588,7 +588,7 @@ def build(
             )
         strips.append((wall, height - p.roof_gap_height_m, height, "roof_gap"))
 
-    # baseline defects (seed 002 Table 2) and the heater's shadow: the seed's stream
+    # baseline defects (IR-SfM Table 2) and the heater's shadow: the paper's stream
     placed: list[_Placed] = []
     for kind, lab_area, which in p.baseline_defects:
         area = lab_area * p.model_scale**2
@@ -848,5 +848,5 @@ def route_waypoints(scene: Scene) -> FloatArray:
     past its far end towards the corner, a quarter circle of radius d round the corner, along
     wall A (y = −d) past its far end. Walking this way the facade is on the walker's *left*
     (base_link +y): the camera should look left, pitched up by ``route.camera_pitch_deg`` to
-    hold all storeys (seed 002 Sec. 3.1: the camera moved round the building, 80 % overlap)."""
+    hold all storeys (IR-SfM Sec. 3.1: the camera moved round the building, 80 % overlap)."""
     return np.asarray(scene.metadata["route_waypoints_m"], dtype=np.float64)

@@ -1,6 +1,6 @@
-"""Furnace: a floor of an anode baking furnace, its pits between flue walls (seed 004).
+"""Furnace: a floor of an anode baking furnace, its pits between flue walls (Basmaji et al.).
 
-The site of the drone survey seed (004): an open-top ring furnace floor with sections of pits.
+The site of Basmaji et al.'s drone survey: an open-top ring furnace floor with sections of pits.
 Pits are 4.6 m deep (Fig. 1) rectangular cavities; the pits of a section lie side by side
 between flue walls (where "flue-gas flows and combustion occurs", Sec. 1); header walls close
 the sections. The flue walls' tops carry peepholes (the seed's pit-top segmentation finds them
@@ -20,7 +20,7 @@ exactly one object. Patches: each pit's rim takes the flue wall's colour and tem
 (``pit_rim``), its floor the packing coke's darker colour (``pit_bottom``); peepholes are dark
 grey, hot disks on the flue-wall tops (``peephole``: patches, not cut holes).
 
-Deformation (seed 004 Sec. 1: flue walls deform with cyclic heating; the lab model's walls
+Deformation (Basmaji et al. Sec. 1: flue walls deform with cyclic heating; the lab model's walls
 "were thinned or thickened using paste", Sec. 2.4): each long wall face of a pit moves toward
 the pit (narrowing) or away (widening) by ``A · sin(π t) · cos(π s / 2)``, t the position
 along the pit (0..1, the header walls hold the ends), s the depth fraction (0 at the top,
@@ -75,14 +75,14 @@ FloatArray = NDArray[np.float64]
 
 NAME = "furnace"
 FAULT_KINDS: tuple[str, ...] = ("narrow_pit", "wide_pit")
-#: Seed 004 Sec. 2.2, 3.2: an autonomous zig-zag flight over the whole floor.
+#: Basmaji et al. Sec. 2.2, 3.2: an autonomous zig-zag flight over the whole floor.
 DEFAULT_PLATFORM = "drone_lawnmower"
-#: Seed 004 Sec. 3.1: a RealSense D435 (depth + RGB) and a DJI Osmo (RGB) film the floor; VIO
+#: Basmaji et al. Sec. 3.1: a RealSense D435 (depth + RGB) and a DJI Osmo (RGB) film the floor; VIO
 #: (IMU + cameras) localises the drone (Sec. 2.2). "depth_l515" is the nearest depth model the
 #: simulator has (there is no D435 kind).
 DEFAULT_SENSORS: tuple[str, ...] = ("rgb", "depth_l515", "imu")
 
-#: Pit width classes, m (seed 004 Sec. 1: "Pits with a width of 760–840 mm are normal, <730 mm
+#: Pit width classes, m (Basmaji et al. Sec. 1: "Pits with a width of 760–840 mm are normal, <730 mm
 #: are narrow, and > 900 mm are wide").
 NORMAL_WIDTH_M = (0.760, 0.840)
 NARROW_BELOW_M = 0.730
@@ -90,7 +90,8 @@ WIDE_ABOVE_M = 0.900
 
 
 def width_class(width_m: float) -> str:
-    """``normal``, ``narrow``, ``wide`` by seed 004's criteria, ``unclassified`` between them."""
+    """``normal``, ``narrow``, ``wide`` by Basmaji et al.'s criteria, ``unclassified`` between
+    them."""
     if width_m < NARROW_BELOW_M:
         return "narrow"
     if width_m > WIDE_ABOVE_M:
@@ -102,7 +103,7 @@ def width_class(width_m: float) -> str:
 
 @dataclass(frozen=True)
 class FurnaceParams:
-    """Sizes and temperatures of the furnace floor (seed 004 where it gives them)."""
+    """Sizes and temperatures of the furnace floor (Basmaji et al. where they give them)."""
 
     sections: int = 6
     pits_per_section: int = 8
@@ -154,7 +155,7 @@ class FurnaceParams:
     drift_sigma_c: float = 1.0
     """State-to-state nuisance (uniform ± ambient; normal σ drift of each hot surface)."""
     survey_altitude_m: float = 1.5
-    """Seed 004 Sec. 3.2: "We set the drone to fly at a 1.5 m altitude in all patterns"."""
+    """Basmaji et al. Sec. 3.2: "We set the drone to fly at a 1.5 m altitude in all patterns"."""
     lane_spacing_m: float = 1.4
     """Zig-zag lane spacing for :func:`route_waypoints`: one lane per flue-wall pitch."""
 
@@ -575,7 +576,7 @@ def build(
 def route_waypoints(scene: Scene) -> FloatArray:
     """(K, 3) float64, map frame: the turn points of a zig-zag (Z) pattern over the pit grid
     at the surveyed surface's height (z = 0): lanes along y (the pits' length) every
-    ``lane_spacing_m``, the first flown north (+y), then east, then south (seed 004 Fig. 17).
+    ``lane_spacing_m``, the first flown north (+y), then east, then south (Basmaji et al. Fig. 17).
     ``drone_lawnmower`` flies over their bounding rectangle at its altitude above this surface
     (``metadata["survey"]`` suggests the seed's 1.5 m)."""
     prm = scene.metadata["params"]

@@ -1,7 +1,7 @@
-"""Machine room: the industrial-robot laboratory of the thermal/acoustic mapping seed (001).
+"""Machine room: the industrial-robot laboratory of TA-Mapping.
 
 A quadruped (Spot on Autowalk) walks a pre-recorded route through a lab with operating
-manipulators and auxiliary equipment (seed 001 Sec. 3.2–3.3), carrying an Ouster OS-1-32, a FLIR
+manipulators and auxiliary equipment (TA-Mapping Sec. 3.2–3.3), carrying an Ouster OS-1-32, a FLIR
 A70 thermal camera and a Sorama L642v+ acoustic camera (Sec. 3.1). Alarms are raised above 50 °C
 and 50 dB (Sec. 4.3); the seed's thermal map marks points above 35 °C (Sec. 5.3).
 
@@ -81,15 +81,15 @@ FloatArray = NDArray[np.float64]
 
 NAME = "machine_room"
 FAULT_KINDS: tuple[str, ...] = ("hot_spot", "air_leak")
-#: Seed 001 Sec. 3.3: Spot repeats a pre-recorded Autowalk route through waypoints.
+#: TA-Mapping Sec. 3.3: Spot repeats a pre-recorded Autowalk route through waypoints.
 DEFAULT_PLATFORM = "ground_route"
-#: Seed 001 Sec. 3.1: Ouster OS-1-32 (its IMU aligns scans, Sec. 4.2), FLIR A70, Sorama L642v+.
+#: TA-Mapping Sec. 3.1: Ouster OS-1-32 (its IMU aligns scans, Sec. 4.2), FLIR A70, Sorama L642v+.
 DEFAULT_SENSORS: tuple[str, ...] = ("lidar_os1_32", "thermal_a70", "acoustic", "imu")
 
 
 @dataclass(frozen=True)
 class MachineRoomParams:
-    """Sizes, temperatures and sound levels. Seed 001 gives thresholds and sensors, not the
+    """Sizes, temperatures and sound levels. TA-Mapping gives thresholds and sensors, not the
     lab's dimensions; values not in the seed are typical ones, said so."""
 
     room_m: tuple[float, float, float] = (10.0, 8.0, 3.5)
@@ -105,13 +105,13 @@ class MachineRoomParams:
     """State-to-state nuisance (uniform ± for ambient, SPL; normal σ for the per-object drift)."""
     alarm_thermal_c: float = 50.0
     alarm_acoustic_db: float = 50.0
-    """Seed 001 Sec. 4.3: alarm levels "set above 50 °C" and "above 50 dB"."""
+    """TA-Mapping Sec. 4.3: alarm levels "set above 50 °C" and "above 50 dB"."""
     thermal_map_c: float = 35.0
-    """Seed 001 Sec. 5.3: "points with temperature above 35 °C are marked with red"."""
+    """TA-Mapping Sec. 5.3: "points with temperature above 35 °C are marked with red"."""
     board_center_xy_m: tuple[float, float] = (3.0, 0.7)
     """Near the south wall, facing the room (+y), ~3.1 m from the route: far enough that the
     floor's mirror image of the leak is inside the acoustic camera's 51° vertical field of view
-    (seed 001 Sec. 3.1) for a level camera ~0.7 m above the floor."""
+    (TA-Mapping Sec. 3.1) for a level camera ~0.7 m above the floor."""
     board_size_m: tuple[float, float] = (1.2, 0.8)
     board_bottom_z_m: float = 0.35
     board_temperature_c: float = 26.0
@@ -134,7 +134,7 @@ class MachineRoomParams:
     manipulator_warmth_c: float = 1.5
     """Manipulators' surfaces above ambient (running motors, well below 35 °C)."""
     display_temperature_c: float = 40.0
-    """Seed 001 Sec. 5.2: "a computer display operating in the temperature range of
+    """TA-Mapping Sec. 5.2: "a computer display operating in the temperature range of
     approximately 40 °C"."""
     display_xy_m: tuple[float, float] = (8.4, 7.4)
     cnc_hum_spl_db: float = 44.0
@@ -142,10 +142,10 @@ class MachineRoomParams:
     hot_spot_temperature_c: tuple[float, float] = (55.0, 85.0)
     hot_spot_radius_m: tuple[float, float] = (0.04, 0.10)
     air_leak_spl_db: tuple[float, float] = (58.0, 72.0)
-    """Injected faults: above the alarms (seed 001 Sec. 4.3) by a clear margin."""
+    """Injected faults: above the alarms (TA-Mapping Sec. 4.3) by a clear margin."""
     route_y_m: tuple[float, float] = (3.8, 5.0)
     route_x_m: tuple[float, float] = (1.8, 8.2)
-    """The walking loop in the free middle of the room (seed 001 Fig. 4b: waypoints)."""
+    """The walking loop in the free middle of the room (TA-Mapping Fig. 4b: waypoints)."""
     route_step_m: float = 0.5
 
 
@@ -724,7 +724,7 @@ def build(
 
 def route_waypoints(scene: Scene) -> FloatArray:
     """(K, 3) float64, map frame: floor points (z = 0) of the walking loop through the free
-    middle of the room, about ``route_step_m`` apart, first point repeated at the end (seed 001
+    middle of the room, about ``route_step_m`` apart, first point repeated at the end (TA-Mapping
     Sec. 3.3: Autowalk repeats a recorded route through waypoints, Fig. 4b). The loop passes
     about 1–3 m from the board, radiator, manipulators, display and cabinet."""
     prm = scene.metadata["params"]
@@ -741,7 +741,7 @@ def route_waypoints(scene: Scene) -> FloatArray:
 
 def capture_poses(scene: Scene) -> FloatArray:
     """(K, 4, 4) float64 ``T_map_base`` on the floor (z = 0): at the route point nearest each
-    expected finding (alarms and the warning), base_link x axis turned toward it (seed 001
+    expected finding (alarms and the warning), base_link x axis turned toward it (TA-Mapping
     Sec. 3.3: at chosen localizations the robot "should reach the previously determined pose to
     steer the diagnostic sensors towards the board"). REP 103: x forward, y left, z up."""
     route = route_waypoints(scene)

@@ -1,6 +1,7 @@
-"""Plenum: the ceiling void above a false ceiling, inspected through an access opening (seed 000).
+"""Plenum: the ceiling void above a false ceiling, inspected through an access opening
+(STF-Inspector).
 
-The site of the STF-Inspector paper (seed 000, Sec. 2): an AGV with a telescopic link drives
+The site of the STF-Inspector paper (Sec. 2): an AGV with a telescopic link drives
 below a ceiling inspection opening (a removed tile), raises its sensor hub (RealSense L515
 colour + depth, Lepton 3.5 thermal, DHT11 temperature/humidity; Table 1) into the void and
 captures at several angles of its rotation platform (Sec. 2.1, Table 2). The void holds what
@@ -87,10 +88,11 @@ FAULT_KINDS: tuple[str, ...] = (
     "water_leak_partial",
     "water_leak_saturated",
 )
-#: Seed 000 Sec. 2.1–2.2: the AGV navigates to the inspection opening, stops, raises the hub and
-#: captures; it is shifted at random between captures.
+#: STF-Inspector Sec. 2.1–2.2: the AGV navigates to the inspection opening, stops, raises the hub
+#: and captures; it is shifted at random between captures.
 DEFAULT_PLATFORM = "stop_and_capture"
-#: Seed 000 Table 1: L515 (colour + depth), Lepton 3.5 (thermal), DHT11 (temperature, humidity).
+#: STF-Inspector Table 1: L515 (colour + depth), Lepton 3.5 (thermal), DHT11 (temperature,
+#: humidity).
 DEFAULT_SENSORS: tuple[str, ...] = ("rgb", "depth_l515", "thermal_lepton", "env")
 
 
@@ -125,7 +127,7 @@ class DuctRun:
 
 
 def _default_pipes() -> tuple[PipeRun, ...]:
-    # Seed 000 names pipes (hot-water pipes, Sec. 1 and [41]) but gives no sizes or
+    # STF-Inspector names pipes (hot-water pipes, Sec. 1 and [41]) but gives no sizes or
     # temperatures: nearest the opening, DN50 heating pipes (60.3 mm OD) and an insulated
     # heating pipe on one side, a chilled-water pipe in black elastomeric insulation (a dark,
     # light-absorbing surface: the seed's sparse-depth case, Sec. 4) and a sprinkler main on the
@@ -140,7 +142,7 @@ def _default_pipes() -> tuple[PipeRun, ...]:
 
 
 def _default_ducts() -> tuple[DuctRun, ...]:
-    # Rectangular galvanised ducts (seed 000 Sec. 1: "heating, ventilation ducts"): supply air
+    # Rectangular galvanised ducts (STF-Inspector Sec. 1: "heating, ventilation ducts"): supply air
     # at ~16 °C, return air slightly above the plenum's ambient. They run behind the pipes (seen
     # from the opening), so they do not hide them.
     return (
@@ -151,7 +153,7 @@ def _default_ducts() -> tuple[DuctRun, ...]:
 
 @dataclass(frozen=True)
 class PlenumParams:
-    """Every size and temperature of the plenum. Seed 000 gives the platform and sensors, not
+    """Every size and temperature of the plenum. STF-Inspector gives the platform and sensors, not
     the site's dimensions; where a value is not in the seed it is a typical one, said so."""
 
     tile_size_m: float = 0.6
@@ -159,7 +161,7 @@ class PlenumParams:
     tiles_x: int = 14
     tiles_y: int = 12
     """Tiles along x and y: an 8.4 x 7.2 m void, within the L515's 4 m optimal range of the
-    opening in most directions (seed 000 Sec. 2.1)."""
+    opening in most directions (STF-Inspector Sec. 2.1)."""
     opening_tile: tuple[int, int] = (7, 6)
     """The removed tile (i along x, j along y): the inspection opening (IOP, Sec. 2.1)."""
     tile_z_m: float = 2.70
@@ -171,7 +173,7 @@ class PlenumParams:
     slab_thickness_m: float = 0.25
     wall_thickness_m: float = 0.2
     beam_x_m: tuple[float, ...] = (1.2, 3.6, 6.0)
-    """Steel beams along y under the slab (seed 000 Sec. 2.2: "structural steel elements")."""
+    """Steel beams along y under the slab (STF-Inspector Sec. 2.2: "structural steel elements")."""
     beam_depth_m: float = 0.31
     beam_flange_width_m: float = 0.165
     beam_flange_thickness_m: float = 0.0097
@@ -213,7 +215,7 @@ class PlenumParams:
     """Angles of the 360° rotation platform (Table 2), one capture at each (Sec. 2.1)."""
     displacement_small_m: tuple[float, float] = (0.010, 0.020)
     displacement_large_m: tuple[float, float] = (0.040, 0.050)
-    """Seed 000 Sec. 2.2: "small displacements of approximately 10 to 20 mm and large
+    """STF-Inspector Sec. 2.2: "small displacements of approximately 10 to 20 mm and large
     displacements of approximately 40 to 50 mm"."""
     fault_max_distance_m: float = 3.0
     """Faults are placed within this horizontal distance of the opening (inside the L515's
@@ -886,13 +888,13 @@ def build(
 def route_waypoints(scene: Scene) -> FloatArray:
     """(1, 3) float64, map frame: the capture point for ``stop_and_capture``, the sensor hub's
     nominal position raised into the opening (x, y of the opening's centre, z the hub height).
-    The platform adds its random shifts between captures (seed 000 Sec. 2.2)."""
+    The platform adds its random shifts between captures (STF-Inspector Sec. 2.2)."""
     return np.asarray([scene.metadata["capture_center_m"]], dtype=np.float64)
 
 
 def capture_poses(scene: Scene) -> FloatArray:
     """(K, 4, 4) float64 ``T_map_hub``: the sensor hub at the capture point, turned by the
-    rotation platform through ``capture_yaw_steps`` equal angles (seed 000 Table 2: 360°;
+    rotation platform through ``capture_yaw_steps`` equal angles (STF-Inspector Table 2: 360°;
     Sec. 2.1: a dwell "at each angle"). Hub frame REP 103: x forward (the cameras' viewing
     direction), y left, z up; the hub is level."""
     center = np.asarray(scene.metadata["capture_center_m"], dtype=np.float64)

@@ -1,7 +1,7 @@
 """Soffit: a parking-garage ceiling or a concrete bridge soffit with spalls, cracks and
-delaminations of known area, width and length (seed 003, SLAM-centric inspection).
+delaminations of known area, width and length (Charron et al., SLAM-centric inspection).
 
-The two sites of seed 003 (Sec. 5.1), picked by :attr:`SoffitParams.structure`:
+The two sites of Charron et al. (Sec. 5.1), picked by :attr:`SoffitParams.structure`:
 
 ``garage`` (default; the Duke Street parking garage, Sec. 5.1.2)
     "a public multi-floor parking garage with concrete slabs, girders, and columns": a grid of
@@ -22,7 +22,7 @@ under the deck ``x ∈ [0, bridge_width_m]``, the pier at y = 0, the abutments' 
 ``y = ±bridge_span_m``. Bay sizes are drawn from ``np.random.default_rng(seed)``, as are the
 baseline defects; ``state`` changes only the nuisance (ambient ±``ambient_jitter_c``, humidity).
 
-Defects (seed 003 Sec. 3.2.2: "cracks, spalls, and delamination of concrete"; Tables 5–6):
+Defects (Charron et al. Sec. 3.2.2: "cracks, spalls, and delamination of concrete"; Tables 5–6):
 
 spall
     A real depression of the soffit, inside a star-shaped irregular outline of exactly
@@ -44,8 +44,8 @@ crack
     ``area_m2`` is None (the seeds measure a crack by length), its bounding box is in ``extra``.
 delamination
     A hollow, slightly raised area (``delamination_raise_m`` at its centre, a smooth dome) with
-    a thermal contrast (a warmer patch with a soft edge; seed 002 Sec. 2.1: defects in civil
-    structures can be "lower than 1.0 °C") and a faint discoloration (seed 003 Sec. 5.4 labels
+    a thermal contrast (a warmer patch with a soft edge; IR-SfM Sec. 2.1: defects in civil
+    structures can be "lower than 1.0 °C") and a faint discoloration (Charron et al. Sec. 5.4 labels
     "a repaired section" a delamination). Table 5: 2.61 m².
 
 The default site holds ``n_spalls``, ``n_cracks`` and ``n_delaminations`` baseline defects
@@ -105,11 +105,11 @@ Rect = tuple[float, float, float, float]  # x0, x1, y0, y1 (or s0, s1, t0, t1 on
 
 NAME = "soffit"
 FAULT_KINDS: tuple[str, ...] = ("spall", "crack", "delamination")
-#: Seed 003 Sec. 5.1: both datasets "were collected with the UGV" (a Clearpath Husky) driving
+#: Charron et al. Sec. 5.1: both datasets "were collected with the UGV" (a Clearpath Husky) driving
 #: under the structure.
 DEFAULT_PLATFORM = "ground_route"
-#: Seed 003 Table 1 and Sec. 4.2: Velodyne VLP-16, the inspection RGB camera, the Xsens IMU, and
-#: on the UGV an upward FLIR ADK infrared camera (640 × 512).
+#: Charron et al. Table 1 and Sec. 4.2: Velodyne VLP-16, the inspection RGB camera, the Xsens IMU,
+#: and on the UGV an upward FLIR ADK infrared camera (640 × 512).
 DEFAULT_SENSORS: tuple[str, ...] = ("lidar_vlp16", "rgb", "thermal_640x512", "imu")
 
 #: Placement order of the defect kinds (areas first, thin cracks last).
@@ -118,11 +118,11 @@ _PLACEMENT_ORDER = ("spall", "delamination", "crack")
 
 @dataclass(frozen=True)
 class SoffitParams:
-    """Every size, temperature and defect range of the soffit; defaults cite seed 003
+    """Every size, temperature and defect range of the soffit; defaults cite Charron et al.
     (Sec. 5, Tables 3, 5, 6, 9)."""
 
     structure: Literal["garage", "bridge"] = "garage"
-    """Seed 003 Sec. 5.1: the Duke Street parking garage or the Park Street bridge."""
+    """Charron et al. Sec. 5.1: the Duke Street parking garage or the Park Street bridge."""
 
     # -- garage (Sec. 5.1.2) ---------------------------------------------------------------
     garage_height_m: float = 3.0
@@ -1157,8 +1157,8 @@ def _densify(corners: FloatArray, spacing_m: float) -> FloatArray:
 def route_waypoints(scene: Scene) -> FloatArray:
     """(K, 3) float64, map frame: floor points (z = 0) of the UGV's drive, every
     ``route_spacing_m``. Garage: down the middle of bay row 0 along x, across at the far end,
-    back along bay row 1, and so on (seed 003 Sec. 5.1.2: "drove straight down one of the
+    back along bay row 1, and so on (Charron et al. Sec. 5.1.2: "drove straight down one of the
     bays, turned around, and returned"). Bridge: along the road on one side of the pier, round
     beyond the deck, back on the other side. The platform adds its base height; the upward
-    sensors (seed 003 Sec. 4.2) see the soffit."""
+    sensors (Charron et al. Sec. 4.2) see the soffit."""
     return np.asarray(scene.metadata["route_waypoints_m"], dtype=np.float64)

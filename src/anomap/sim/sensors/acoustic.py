@@ -91,7 +91,7 @@ class AcousticModel:
         return fwhm / (2.0 * math.sqrt(2.0 * math.log(2.0)))
 
 
-#: Sorama L642v+ as set in seed 001 Sec. 3.1: 90° × 51° FOV, 5–10 kHz band. The 64 × 48 image
+#: Sorama L642v+ as set in TA-Mapping Sec. 3.1: 90° × 51° FOV, 5–10 kHz band. The 64 × 48 image
 #: is the sample rig's; the 0.4 m aperture is an assumption (main lobe ≈ 7° FWHM at 7.07 kHz).
 SORAMA_L642 = AcousticModel("Sorama L642v+")
 

@@ -39,7 +39,7 @@ class AmbientModel:
     rate_hz: float = 1.0
 
 
-#: DHT11 (Aosong datasheet; seed 000 Table 1): 0–50 °C, resolution 1 °C, ±2 °C accuracy
+#: DHT11 (Aosong datasheet; STF-Inspector Table 1): 0–50 °C, resolution 1 °C, ±2 °C accuracy
 #: (read as 1σ ≈ 0.7 °C noise, bias 0), response τ ≈ 10 s (datasheet 6–30 s), 1 Hz.
 DHT11_TEMPERATURE = AmbientModel("DHT11 temperature", "temperature_c", 0.7, 1.0, 10.0, 0.0, 50.0)
 #: DHT11 humidity: 20–90 % RH, resolution 1 %, ±5 % accuracy (σ ≈ 2 %), τ ≈ 6 s.

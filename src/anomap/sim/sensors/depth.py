@@ -74,7 +74,7 @@ class DepthModel:
 
 
 #: Intel RealSense L515 depth (datasheet 0.7): 640 × 480, 70° × 55° FOV, 30 Hz; range
-#: 0.25–9 m, used here 0.25–4 m as seed 000 Sec. 2.1 does for dense, accurate points; accuracy
+#: 0.25–9 m, used here 0.25–4 m as STF-Inspector Sec. 2.1 does for dense, accurate points; accuracy
 #: "~5 mm to ~14 mm through 9 m" fitted by σ = 1.5 mm + 0.15 mm/m² · r² (1.65 mm at 1 m,
 #: 3.9 mm at 4 m, 13.7 mm at 9 m).
 L515 = DepthModel("Intel RealSense L515")

@@ -77,11 +77,12 @@ class RgbModel:
         )
 
 
-#: The L515's colour camera (datasheet: 1920 × 1080, 70° × 43°, 30 Hz; seed 000 Table 1).
+#: The L515's colour camera (datasheet: 1920 × 1080, 70° × 43°, 30 Hz; STF-Inspector Table 1).
 #: Full well and read noise are typical of a 1.4 µm CMOS pixel (assumption: ~6000 e⁻, 3 e⁻).
 L515_RGB = RgbModel("Intel RealSense L515 RGB")
-#: FLIR Blackfly S 3.2 MP with the 2.7 mm-class wide lens's central crop is seed 003's SLAM
-#: camera; the inspection camera there is 50.8° × 38.6° (seed 003 Table 1), here at 2048 × 1536.
+#: FLIR Blackfly S 3.2 MP with the 2.7 mm-class wide lens's central crop is Charron et al.'s SLAM
+#: camera; the inspection camera there is 50.8° × 38.6° (Charron et al. Table 1), here at
+#: 2048 × 1536.
 BLACKFLY_INSPECTION = RgbModel(
     "FLIR Blackfly S inspection",
     width=2048,

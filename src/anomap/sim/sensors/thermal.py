@@ -35,7 +35,7 @@ KELVIN_OFFSET = 273.15
 class ThermalModel:
     """A radiometric LWIR camera.
 
-    width, height, hfov_deg, vfov_deg: the default pinhole (seed 001 Eq. 4), see ``camera()``.
+    width, height, hfov_deg, vfov_deg: the default pinhole (TA-Mapping Eq. 4), see ``camera()``.
     netd_k: noise-equivalent temperature difference, the 1σ temporal noise per pixel (K),
         drawn from a Gaussian truncated at ``noise_clip_sigma`` σ.
     camera_emissivity: the emissivity the camera is set to (1.0: blackbody-equivalent).
@@ -75,12 +75,12 @@ class ThermalModel:
 
 
 #: FLIR Lepton 3.5 (datasheet 500-0771-01): 160 × 120, 57° HFOV (VFOV from the 4:3 pixel
-#: grid: 2 atan(0.75 tan 28.5°) = 44.3°), NETD < 50 mK, 8.7 Hz; seed 000 Table 1.
+#: grid: 2 atan(0.75 tan 28.5°) = 44.3°), NETD < 50 mK, 8.7 Hz; STF-Inspector Table 1.
 LEPTON_35 = ThermalModel("FLIR Lepton 3.5", 160, 120, 57.0, 44.3, netd_k=0.05, frame_rate_hz=8.7)
-#: FLIR A70 with the 51° lens: 640 × 480, 51° × 39° (seed 001 Sec. 3.1), NETD < 45 mK
-#: (FLIR A50/A70 datasheet), 30 Hz; 2 K accuracy (seed 001) left to ``bias_k``.
+#: FLIR A70 with the 51° lens: 640 × 480, 51° × 39° (TA-Mapping Sec. 3.1), NETD < 45 mK
+#: (FLIR A50/A70 datasheet), 30 Hz; 2 K accuracy (TA-Mapping) left to ``bias_k``.
 A70 = ThermalModel("FLIR A70 51°", 640, 480, 51.0, 39.0, netd_k=0.045, frame_rate_hz=30.0)
-#: DJI Zenmuse XT2, 13 mm lens: 640 × 512, 45° × 37°, NETD 50 mK (seed 002 Sec. 3).
+#: DJI Zenmuse XT2, 13 mm lens: 640 × 512, 45° × 37°, NETD 50 mK (IR-SfM Sec. 3).
 XT2_640 = ThermalModel(
     "DJI Zenmuse XT2 640 13 mm", 640, 512, 45.0, 37.0, netd_k=0.05, frame_rate_hz=30.0
 )
