@@ -264,7 +264,8 @@ def test_lzf_decodes_reference_stream() -> None:
 
 
 def test_lzf_reference_before_start() -> None:
-    with pytest.raises(ValueError, match="before the start"):
+    # liblzf names no position; the stream is refused as corrupt
+    with pytest.raises(ValueError, match="corrupt"):
         lzf_decompress(bytes([0]) + b"a" + bytes([(1 << 5), 5]), 4)
 
 
@@ -274,7 +275,7 @@ def test_lzf_wrong_size() -> None:
 
 
 def test_lzf_truncated_literal() -> None:
-    with pytest.raises(ValueError, match="past the end"):
+    with pytest.raises(ValueError, match="corrupt"):
         lzf_decompress(bytes([9]) + b"ab", 10)
 
 

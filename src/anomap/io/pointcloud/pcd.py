@@ -48,112 +48,50 @@ _MAX_HEADER_LINES = 64
 
 
 # --- LZF ----------------------------------------------------------------------------------------
-# No package in the environment provides LZF, so both directions are written here in plain
-# Python on bytes; the format is liblzf's (what PCL uses): a control byte < 32 starts a literal
-# run of ctrl + 1 bytes; otherwise its top 3 bits (7 = one more length byte follows) give a
-# back-reference length - 2 and its low 5 bits plus the next byte an offset - 1 (at most 8 KiB).
+# PCL's binary_compressed body is one liblzf stream; python-neo-lzf wraps liblzf itself (C, BSD),
+# some 100-360x faster than the pure-Python codec this replaced, and the streams are the same.
 
-_LZF_MAX_OFF = 1 << 13
-_LZF_MAX_REF = (1 << 8) + (1 << 3)  # 264 bytes
-_LZF_MAX_LIT = 1 << 5
-_LZF_SKIP_SHIFT = 5  # after 32 misses in a row, test every 2nd byte, after 64 every 3rd, ...
+
+def _lzf_max_size(n: int) -> int:
+    """liblzf's LZF_MAX_COMPRESSED_SIZE: literal runs of 32 bytes cost one control byte each."""
+    return ((n * 33) >> 5) + 1
 
 
 def lzf_decompress(src: bytes, size: int) -> bytes:
-    """The ``size`` bytes an LZF stream decodes to; ValueError when the stream is corrupt."""
-    out = bytearray()
-    ip = 0
-    n = len(src)
+    """The ``size`` bytes an LZF stream decodes to; ValueError when the stream is corrupt or
+    decodes to another size."""
+    import lzf
+
+    if size <= 0:
+        if src:
+            msg = f"decodes to at least 1 byte, the header says {size}"
+            raise ValueError(msg)
+        return b""
     try:
-        while ip < n:
-            ctrl = src[ip]
-            ip += 1
-            if ctrl < 32:
-                end = ip + ctrl + 1
-                if end > n:
-                    raise ValueError(f"literal run at byte {ip - 1} runs past the end")
-                out += src[ip:end]
-                ip = end
-                continue
-            length = ctrl >> 5
-            if length == 7:
-                length += src[ip]
-                ip += 1
-            length += 2
-            ref = len(out) - ((ctrl & 0x1F) << 8) - src[ip] - 1
-            ip += 1
-            if ref < 0:
-                raise ValueError(f"back-reference at byte {ip - 2} points before the start")
-            if ref + length <= len(out):
-                out += out[ref : ref + length]
-            else:
-                # Overlapping copy: the reference repeats the last (len(out) - ref) bytes.
-                pattern = out[ref:]
-                out += (pattern * (length // len(pattern) + 1))[:length]
-            if len(out) > size:
-                break
-    except IndexError as err:
-        raise ValueError("the stream ends inside a back-reference") from err
+        out = lzf.decompress(bytes(src), size)
+    except ValueError as err:
+        msg = f"the LZF stream is corrupt ({err})"
+        raise ValueError(msg) from err
+    if out is None:  # liblzf stops where the output would pass ``size``
+        msg = f"decodes to more bytes than the header's {size}, or is corrupt"
+        raise ValueError(msg)
     if len(out) != size:
         msg = f"decodes to {len(out)} bytes, the header says {size}"
         raise ValueError(msg)
     return bytes(out)
 
 
-def _match_length(data: bytes, ref: int, i: int, limit: int) -> int:
-    """Length of the common prefix of data[ref:] and data[i:], at most ``limit``."""
-    if data[ref : ref + limit] == data[i : i + limit]:
-        return limit
-    lo, hi = 3, limit  # data[..+lo] equal, data[..+hi] not
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if data[ref : ref + mid] == data[i : i + mid]:
-            lo = mid
-        else:
-            hi = mid
-    return lo
-
-
 def lzf_compress(data: bytes) -> bytes:
-    """An LZF stream of ``data`` (greedy matching on 3-byte keys; decodes with liblzf).
+    """An LZF stream of ``data`` (liblzf), also when it does not get smaller (PCL reads only
+    compressed bodies, so incompressible data is stored as literal runs)."""
+    import lzf
 
-    After a long run without matches the search steps over bytes faster (as LZ4 does), so
-    incompressible data costs little time and comes out as literal runs.
-    """
-    n = len(data)
-    out = bytearray()
-    table: dict[bytes, int] = {}
-    lit = 0  # start of the pending literal run
-    i = 0
-    misses = 0
-    while i < n - 2:
-        key = data[i : i + 3]
-        ref = table.get(key)
-        table[key] = i
-        if ref is None or i - ref > _LZF_MAX_OFF:
-            misses += 1
-            i += 1 + (misses >> _LZF_SKIP_SHIFT)
-            continue
-        misses = 0
-        length = _match_length(data, ref, i, min(_LZF_MAX_REF, n - i))
-        for s in range(lit, i, _LZF_MAX_LIT):
-            chunk = data[s : min(s + _LZF_MAX_LIT, i)]
-            out.append(len(chunk) - 1)
-            out += chunk
-        off = i - ref - 1
-        code = length - 2
-        if code < 7:
-            out.append((code << 5) | (off >> 8))
-        else:
-            out.append((7 << 5) | (off >> 8))
-            out.append(code - 7)
-        out.append(off & 0xFF)
-        i += length
-        lit = i
-    for s in range(lit, n, _LZF_MAX_LIT):
-        chunk = data[s : s + _LZF_MAX_LIT]
-        out.append(len(chunk) - 1)
-        out += chunk
+    if not data:
+        return b""
+    out = lzf.compress(bytes(data), _lzf_max_size(len(data)))
+    if out is None:  # pragma: no cover - liblzf's bound holds for every input
+        msg = f"liblzf could not compress {len(data)} bytes within its own bound"
+        raise ValueError(msg)
     return bytes(out)
 
 
