@@ -112,7 +112,7 @@ def _two_fold(root: Path) -> tuple[Any, str]:
     or has no test split yet."""
     import yaml
 
-    from anomap.change.dataset import Dataset, Sample
+    from anomap.change.study.dataset import Dataset, Sample
 
     samples = []
     for k, p in enumerate(sorted((root / "samples").glob("s*"))):
@@ -129,8 +129,8 @@ def _two_fold(root: Path) -> tuple[Any, str]:
 
 
 def evaluate(root: Path, out: Path) -> dict[str, Any]:
-    from anomap.change.dataset import load_dataset
-    from anomap.change.evaluate import evaluate_dataset
+    from anomap.change.study.dataset import load_dataset
+    from anomap.change.study.evaluate import evaluate_dataset
 
     yaml_path = root / "dataset.yaml"
     protocol = "dataset_yaml"

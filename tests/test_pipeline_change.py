@@ -16,7 +16,6 @@ from typing import Any
 import pytest
 from tests.cli.helpers import assert_one_line_error, run
 
-from anomap.change.history import CHANGE_CLASSES
 from anomap.pipeline import InspectConfig, InspectionResult, run_inspection
 
 #: Half resolution (320 x 240 depth: members of the plenum dense enough to judge), eight
@@ -87,7 +86,7 @@ def _faults(sim: Path, k: str) -> list[dict[str, Any]]:
 
 def _change_findings(out: Path) -> list[dict[str, Any]]:
     doc = json.loads((out / "findings.json").read_text())
-    return [f for f in doc["findings"] if f.get("defect_class") in CHANGE_CLASSES]
+    return [f for f in doc["findings"] if f["kind"] == "change"]
 
 
 @pytest.mark.slow
@@ -113,7 +112,7 @@ def test_a_displaced_pipe_is_a_deformation_of_the_right_size(plenum: dict[str, A
     f = found[0]
     assert f["level"] == "alarm" and not f["low_confidence"]
     m = f["measurements"]
-    assert int(m["object_id"]) == truth["object_id"]
+    assert f["object_id"] == truth["object_id"]
     # the percentile distance of a pipe shifted partly along itself: the right order of the
     # shift (48 mm; D measures the part across the surface)
     shift_mm = 1000 * truth["params"]["magnitude_m"]
@@ -140,7 +139,7 @@ def test_a_saturated_leak_is_leakage_on_its_tile(plenum: dict[str, Any]) -> None
     found = _change_findings(plenum["out"] / "02")
     assert [f["defect_class"] for f in found] == ["leakage"]
     m = found[0]["measurements"]
-    assert int(m["object_id"]) == truth["object_id"]
+    assert found[0]["object_id"] == truth["object_id"]
     # relative ΔT: the tile's cooling against its ring (truth: the wet patch's own cooling)
     assert 1.5 * truth["params"]["delta_t_c"] < m["delta_t_c"] < 0.25 * truth["params"]["delta_t_c"]
 
@@ -150,7 +149,7 @@ def test_a_new_object_is_a_foreign_object(plenum: dict[str, Any]) -> None:
     (truth,) = _faults(plenum["sim"], "04")
     found = _change_findings(plenum["out"] / "04")
     assert [f["defect_class"] for f in found] == ["foreign_object"]
-    assert int(found[0]["measurements"]["object_id"]) == truth["object_id"]
+    assert found[0]["object_id"] == truth["object_id"]
     # its box: about the bag's size (truth size_m), not the beam it hangs from
     assert max(found[0]["extent"]["size_m"]) < 2 * max(truth["params"]["size_m"])
     page = (plenum["out"] / "04" / "report.html").read_text()

@@ -94,7 +94,9 @@ def test_a_painted_spall_is_one_measured_defect_finding(inspected: tuple[Path, P
 
     sim, out = inspected
     doc = read_findings(out)
-    defects = [f for f in doc.findings if f.get("defect_class")]
+    defects = [f for f in doc.findings if f["kind"] == "defect"]
+    assert all(f["defect_class"] for f in defects)
+    assert {f["kind"] for f in doc.findings} <= {"alarm", "defect"}
     confident = [f for f in defects if not f["low_confidence"]]
     assert len(confident) == 1, [(f["center"], f["point_count"]) for f in defects]
     f = confident[0]

@@ -4,7 +4,8 @@ A reader that calls ``read_bytes()`` on ``/dev/zero`` or a FIFO never returns: a
 device has no end, and a FIFO blocks until a writer comes (``anomap thermal /dev/zero`` reached
 6 GB in ten seconds). :func:`check_input_file` refuses anything but a regular file (a symlink to
 one is fine) and, given a limit, a file larger than it, with a message that names the path and
-what to do; :func:`read_input_bytes` reads such a file whole.
+what to do; :func:`read_input_bytes` reads such a file whole. :func:`first_repeat` finds
+a path given twice under two spellings (a baseline or dataset sample listed twice).
 
 Imports only :mod:`anomap.errors`, so every room (``config/`` included) may use it.
 """
@@ -12,11 +13,18 @@ Imports only :mod:`anomap.errors`, so every room (``config/`` included) may use 
 from __future__ import annotations
 
 import stat
+from collections.abc import Sequence
 from pathlib import Path
 
 from anomap.errors import InputError
 
-__all__ = ["MAX_YAML_BYTES", "check_input_file", "describe_size", "read_input_bytes"]
+__all__ = [
+    "MAX_YAML_BYTES",
+    "check_input_file",
+    "describe_size",
+    "first_repeat",
+    "read_input_bytes",
+]
 
 MAX_YAML_BYTES = 4 * 1024 * 1024
 """The largest YAML file (rig, ``--config``, dataset, model spec) anomap reads: 4 MiB.
@@ -87,3 +95,19 @@ def read_input_bytes(
     except OSError as err:
         msg = f"cannot read {what} {p}: {err.strerror or err}; check its permissions"
         raise InputError(msg) from err
+
+
+def first_repeat(paths: Sequence[Path | str]) -> tuple[int, int] | None:
+    """``(i, j)``, ``i < j``, where ``paths[j]`` is the first to name the same place as an
+    earlier ``paths[i]`` (compared resolved: ``a/../b``, ``./b`` and a link to ``b`` are
+    ``b``), or None when all differ. The paths need not exist."""
+    seen: dict[Path, int] = {}
+    for j, path in enumerate(paths):
+        try:
+            key = Path(path).resolve()
+        except (OSError, RuntimeError):  # a symlink loop: compare as written
+            key = Path(path).absolute()
+        if key in seen:
+            return seen[key], j
+        seen[key] = j
+    return None

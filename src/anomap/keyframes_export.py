@@ -18,8 +18,6 @@ likewise), ``keyframes.tum`` (the camera's pose in the map at each keyframe's st
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,6 +66,7 @@ def export_keyframes(
     from anomap.config.loading import load_rig
     from anomap.core.trajectory import interpolate_poses
     from anomap.errors import InputError
+    from anomap.io.atomic import staged_output_dir
     from anomap.io.recording import open_recording
     from anomap.io.rig_resolution import resolve_rig
     from anomap.io.trajectory import read_tum
@@ -111,17 +110,13 @@ def export_keyframes(
         poses = dict(zip(t[ok].tolist(), T_map_cam, strict=True))
         # 3. the chosen images as PNG, named by their header stamp (what --masks matches)
         wanted = {int(s) - offset_ns for s in chosen}
-        out.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
-        try:
+        names = [*(f"{s}.png" for s in sorted(wanted)), "keyframes.tum", "keyframes.yaml"]
+        with staged_output_dir(out, merge=names) as staging:
             for record in _images(recording, sensor.topic, None):
                 if record.stamp_ns in wanted:
                     _write_png(staging / f"{record.stamp_ns}.png", record, sensor.kind, units)
             _write_index(staging, chosen, offset_ns, poses, sensor.name)
             _write_summary(staging, sensor.name, cfg, len(stamps), int(ok.sum()), len(chosen))
-            _move_in(staging, out)
-        finally:
-            shutil.rmtree(staging, ignore_errors=True)
     return KeyframeExport(
         out_dir=out,
         camera=sensor.name,
@@ -189,9 +184,3 @@ def _write_summary(
         },
         header="# anomap keyframes: the images selected for labelling (Charron et al. Sec. 3.2.1)",
     )
-
-
-def _move_in(staging: Path, out: Path) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    for f in staging.iterdir():
-        f.replace(out / f.name)

@@ -14,8 +14,6 @@ in at the end: a run that fails leaves ``out`` as it was.
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -27,7 +25,6 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from anomap.change.against_baselines import ChangeInspectConfig
-from anomap.change.history import CHANGE_CLASSES
 from anomap.config.base import StageModel
 from anomap.config.rig import Rig
 from anomap.core.timing import StepClock
@@ -54,7 +51,8 @@ OUTPUT_FILES = (
     "inspection.json",
     "rig.yaml",
 )
-#: Written when there is something to write: the change against the baselines.
+#: Written when there is something to write: the change against the baselines (a rerun
+#: without baselines removes the last run's, so no stale change sits beside the new map).
 OPTIONAL_OUTPUT_FILES = ("changes.json", "change_map.ply")
 
 
@@ -207,7 +205,7 @@ class InspectionResult:
             )
             x, y, z = f.center_m
             conf = " (low confidence)" if f.low_confidence else ""
-            if f.defect_class in CHANGE_CLASSES:
+            if f.kind == "change":
                 m = f.measurements
                 parts = [f"{f.defect_class}"]
                 if "displacement_mm" in m:
@@ -217,7 +215,7 @@ class InspectionResult:
                 if "probability" in m:
                     parts.append(f"p {m['probability']:.2f}")
                 peaks = ", ".join(parts) + "".join(f" ({n})" for n in f.confidence_notes[:1])
-            elif f.defect_class is not None:
+            elif f.kind == "defect":
                 m = f.measurements
                 peaks = (
                     f"{f.defect_class}{f' ({f.severity})' if f.severity else ''}, "
@@ -254,6 +252,7 @@ def run_inspection(
     from anomap.change.against_baselines import baseline_sources, compare_with_baselines
     from anomap.config.loading import load_rig
     from anomap.core.background import beside
+    from anomap.io.atomic import staged_output_dir
     from anomap.io.manifest import write_manifest
     from anomap.io.recording import open_recording
     from anomap.io.rig_resolution import resolve_rig
@@ -266,7 +265,8 @@ def run_inspection(
     rig_model = rig if isinstance(rig, Rig) else load_rig(rig)
     _check_defect_camera(cfg.defects, rig_model)
     clock = StepClock()
-    with _Staging(out) as staging:
+    # outputs: built in a staging folder beside out, moved in complete as the block ends
+    with staged_output_dir(out, merge=(*OUTPUT_FILES, *OPTIONAL_OUTPUT_FILES)) as staging:
         # 0. the trajectory and the dense map from the LiDAR (TA-Mapping Sec. 4.2; anomap map)
         mapped = _map(recording_path, rig_model, staging, cfg, progress)
         cloud = _read_map(staging)
@@ -340,8 +340,6 @@ def run_inspection(
         write_manifest(
             staging, recording_path, rig, rig_model, mapped, fused, dropped_frames=dropped
         )
-        # 6. outputs: staged beside the folder, moved in complete
-        _move_in(staging, out)
     seconds = time.perf_counter() - started
     return InspectionResult(
         out_dir=out,
@@ -366,21 +364,6 @@ def _check_out(out: Path) -> Path:
         msg = f"--out {out} is a file; give a folder for the inspection outputs"
         raise InputError(msg)
     return out
-
-
-class _Staging:
-    """A staging folder beside ``out``, removed whatever happens."""
-
-    def __init__(self, out: Path) -> None:
-        self.out = out
-
-    def __enter__(self) -> Path:
-        self.out.parent.mkdir(parents=True, exist_ok=True)
-        self.path = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.partial-", dir=self.out.parent))
-        return self.path
-
-    def __exit__(self, *exc: object) -> None:
-        shutil.rmtree(self.path, ignore_errors=True)
 
 
 def _map(
@@ -543,15 +526,10 @@ def _defects(
         normals=cloud.fields.get("normals"),
         config=dc.quantify,
     )
-    first_id = len(fused.findings) + 1
-    defects = to_findings(measured, cloud.positions, first_id=first_id, config=dc.quantify)
+    fused = fused.extended(to_findings(measured, cloud.positions, config=dc.quantify))
     fields = dict(fused.fields)
-    finding_id = np.array(fields.get("finding_id", np.zeros(len(cloud), np.int32)), np.int32)
-    for f in defects:
-        finding_id[np.asarray(f.point_indices, dtype=np.int64)] = f.id
-    fields["finding_id"] = finding_id
     fields["defect_class"] = np.where(np.isin(label, list(names)), label, 0).astype(np.uint8)
-    fused = dataclasses.replace(fused, findings=(*fused.findings, *defects), fields=fields)
+    fused = dataclasses.replace(fused, fields=fields)
     return fused, dropped.merged(labels.dropped)
 
 
@@ -711,15 +689,3 @@ def _report(
         sections=sections,
         dropped_frames=dropped.to_json() if dropped is not None else (),
     )
-
-
-def _move_in(staging: Path, out: Path) -> None:
-    out.mkdir(exist_ok=True)
-    for name in OUTPUT_FILES:
-        (staging / name).replace(out / name)
-    for name in OPTIONAL_OUTPUT_FILES:
-        if (staging / name).exists():
-            (staging / name).replace(out / name)
-        elif (out / name).exists():
-            # a rerun without baselines must not leave the last run's change beside its map
-            (out / name).unlink()

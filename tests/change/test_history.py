@@ -78,9 +78,14 @@ def test_match_by_position_follows_places_and_starts_new_ones() -> None:
     assert sorted(two[1].tolist()) == [0, 1]
 
 
-def test_history_shows_each_objects_trend_in_recording_order(tmp_path: Path) -> None:
+@pytest.mark.parametrize("written", ["now", "before kind"])
+def test_history_shows_each_objects_trend_in_recording_order(tmp_path: Path, written: str) -> None:
     deform = _finding(3, [1.0, 2.0, 3.0], defect_class="deformation")
-    deform["measurements"] = {"object_id": 7.0, "displacement_mm": 30.0, "probability": 0.9}
+    if written == "now":
+        deform.update(kind="change", object_id=7)
+        deform["measurements"] = {"displacement_mm": 30.0, "probability": 0.9}
+    else:  # findings.json before kind and object_id: the class and measurements tell
+        deform["measurements"] = {"object_id": 7.0, "displacement_mm": 30.0, "probability": 0.9}
     hot = {"id": 1, "level": "alarm", "modalities": ["thermal"], "center": [4.0, 0.0, 1.0]}
     hot_later = dict(hot, center=[4.1, 0.0, 1.0], peak={"thermal": 71.0})
     hot = dict(hot, peak={"thermal": 65.0})

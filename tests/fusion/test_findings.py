@@ -7,29 +7,20 @@ import json
 import numpy as np
 import pytest
 
+from anomap.core.findings import Finding, pca_box
 from anomap.errors import InputError
-from anomap.fusion import Finding, FusionConfig, ModalityValues, fuse
-from anomap.fusion.findings import pca_box, projected_area_m2
+from anomap.fusion import FusionConfig, ModalityValues, fuse
+from anomap.fusion.findings import projected_area_m2
 
 
-def test_pca_box_of_a_rotated_slab() -> None:
+def test_projected_area_of_a_rotated_slab() -> None:
+    # pca_box itself: tests/core/test_findings.py
     rng = np.random.default_rng(0)
     local = rng.uniform([-0.5, -0.2, -0.01], [0.5, 0.2, 0.01], (4000, 3))
     a = np.radians(30)
     R = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
     p = np.einsum("ij,kj->ki", R, local) + np.array([1.0, 2.0, 3.0])
     box = pca_box(p)
-    np.testing.assert_allclose(box.size_m, [1.0, 0.4, 0.02], atol=0.02)
-    np.testing.assert_allclose(box.center_m, [1, 2, 3], atol=0.01)
-    axes = np.asarray(box.axes)
-    np.testing.assert_allclose(axes @ axes.T, np.eye(3), atol=1e-9)
-    assert np.linalg.det(axes) == pytest.approx(1.0)
-    assert abs(axes[0] @ R[:, 0]) == pytest.approx(1.0, abs=1e-3)
-    corners = box.corners()
-    assert corners.shape == (8, 3)
-    assert np.linalg.norm(corners - box.center_m, axis=1) == pytest.approx(
-        np.sqrt(0.25 + 0.04 + 0.0001), abs=0.01
-    )
     hull = projected_area_m2(p, box, voxel_size_m=0.01, mode="hull")
     voxel = projected_area_m2(p, box, voxel_size_m=0.01, mode="voxel")
     assert hull == pytest.approx(0.4, rel=0.03)
@@ -70,6 +61,7 @@ def test_one_place_with_two_alarms_is_one_finding() -> None:
     alarms = [f for f in result.findings if f.level == "alarm"]
     assert [f.modalities for f in alarms] == [("thermal", "acoustic"), ("acoustic",), ("thermal",)]
     assert [f.id for f in result.findings] == list(range(1, len(result.findings) + 1))
+    assert {f.kind for f in result.findings} == {"alarm"}  # warnings too: the fusion's
     both, leak, tiny = alarms
     assert both.stat("thermal").peak == 70.0 and both.stat("acoustic").peak == 60.0
     assert both.stat("thermal").points == int((thermal.max > 50).sum() - (thermal.max == 55).sum())
@@ -84,6 +76,26 @@ def test_one_place_with_two_alarms_is_one_finding() -> None:
     common = result.fields["common_alarm"].astype(bool)
     assert common.any() and set(fid[common].tolist()) == {both.id}
     assert not result.reflections and not result.sources
+
+
+def test_extended_adds_findings_after_the_fusions_and_on_the_map() -> None:
+    p = board()
+    thermal, acoustic = fields(p)
+    result = fuse(p, thermal=thermal, acoustic=acoustic)
+    k = len(result.findings)
+    free = np.flatnonzero(result.fields["finding_id"] == 0)[:5]
+    spall = Finding(
+        99, "alarm", (), (0.0, 0.0, 0.0), pca_box(p[free]), (), 0.01, "defect:spall", 5, True,
+        defect_class="spall", point_indices=tuple(int(i) for i in free), kind="defect",
+    )  # fmt: skip
+    more = result.extended([spall])
+    assert [f.id for f in more.findings] == list(range(1, k + 2))
+    assert more.findings[-1].kind == "defect" and more.findings[:k] == result.findings
+    fid = more.fields["finding_id"]
+    assert fid.dtype == np.int32 and (fid[free] == k + 1).all()
+    assert (np.delete(fid, free) == np.delete(result.fields["finding_id"], free)).all()
+    assert (result.fields["finding_id"][free] == 0).all()  # the result itself is unchanged
+    assert more.fields["rgb"] is result.fields["rgb"]
 
 
 def test_few_views_make_a_finding_low_confidence() -> None:

@@ -7,9 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
+from anomap.core.findings import Finding, ModalityStats, OrientedBox
 from anomap.errors import InputError
-from anomap.fusion import Finding
-from anomap.fusion.findings import ModalityStats, OrientedBox
 from anomap.fusion.repeat import associate_runs, format_repeat_table, repeatability, spread
 
 

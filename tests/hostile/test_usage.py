@@ -6,8 +6,16 @@ from pathlib import Path
 
 import pytest
 from tests.hostile.harness import Case, cases_param, run_case
+from tests.hostile.test_outputs import _clouds
 
 CASES = [
+    # family 8: a voxel larger than the maps asked for a *larger* one
+    Case(
+        "align-voxel-larger-than-the-map",
+        ("align", "{A}", "{B}", "--voxel", "1e9"),
+        prepare=_clouds,
+        message="give a smaller --voxel",
+    ),
     Case("unknown-option", ("info", "{tiny}", "--jsn"), message="--jsn"),
     Case("missing-rig", ("inspect", "{tiny}", "--out", "{out}"), message="--rig"),
     Case(

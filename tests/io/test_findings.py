@@ -10,9 +10,9 @@ from typing import Any
 import pytest
 from tests.fusion.test_machine_room import machine_room_case
 
+from anomap.core.findings import AcousticSourceEstimate, Finding
 from anomap.errors import FormatError, InputError
-from anomap.fusion import Finding, FusionResult, Reflection, fuse
-from anomap.fusion.reflections import AcousticSourceEstimate
+from anomap.fusion import FusionResult, Reflection, fuse
 from anomap.io.findings import (
     CSV_COLUMNS,
     SCHEMA_VERSION,
@@ -68,10 +68,41 @@ def _doc(result: FusionResult) -> dict[str, Any]:
     return copy.deepcopy(result.to_json())
 
 
+def test_change_findings_carry_kind_and_object_id_in_both_files(
+    tmp_path: Path, result: FusionResult
+) -> None:
+    pts = result.findings[0].point_indices
+    moved = Finding(
+        1, "alarm", (), (1.0, 2.0, 3.0), result.findings[0].extent, (), 0.1, "box", 40, False,
+        defect_class="deformation", measurements={"displacement_mm": 31.5}, kind="change",
+        object_id=185, point_indices=pts,
+    )  # fmt: skip
+    doc = result.extended([moved]).to_json()
+    write_findings(tmp_path, doc)
+    (row,) = [r for r in read_findings_csv(tmp_path) if r["defect_class"] == "deformation"]
+    assert row["object_id"] == "185" and row["displacement_mm"] == "31.5"
+    back = read_findings(tmp_path)
+    assert [f["kind"] for f in back.findings] == ["alarm"] * len(result.findings) + ["change"]
+    assert Finding.from_json(back.findings[-1]).object_id == 185
+    # a findings.json of before (schema_version 1 without kind and object_id) still reads
+    old = copy.deepcopy(doc)
+    for f in old["findings"]:
+        f.pop("kind")
+        if f.pop("object_id") is not None:
+            f["measurements"]["object_id"] = 185.0
+    write_findings(tmp_path / "old", old)
+    assert read_findings_csv(tmp_path / "old")[-1]["object_id"] == "185"
+    records = tuple(Finding.from_json(d) for d in read_findings(tmp_path / "old").findings)
+    assert records[-1].kind == "change" and records[-1].object_id == 185
+    assert records[:-1] == result.findings and {f.kind for f in records[:-1]} == {"alarm"}
+
+
 @pytest.mark.parametrize(
     ("change", "message"),
     [
         (lambda d: d["findings"][0].update(level="urgent"), "level"),
+        (lambda d: d["findings"][0].update(kind="defect"), "kind defect with no defect_class"),
+        (lambda d: d["findings"][0].update(kind="flaw"), "kind"),
         (lambda d: d["findings"][0].pop("center"), "center"),
         (lambda d: d["findings"][0]["peak"].pop("thermal"), "peak has"),
         (lambda d: d["findings"][1].update(id=d["findings"][0]["id"]), "ids repeat"),

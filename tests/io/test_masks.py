@@ -14,6 +14,7 @@ from anomap.errors import FormatError, InputError
 from anomap.io.masks import (
     masks_by_stamp,
     read_coco,
+    read_instance_id_png,
     read_mask_folder,
     read_mask_png,
     read_yolo_seg,
@@ -242,3 +243,19 @@ def test_mask_folder_by_stamp(tmp_path: Path) -> None:
     other = SegmentationResult.empty(2, 2, ["rust"])
     with pytest.raises(InputError, match="disagree on class names"):
         shared_class_names([r, other])
+
+
+def test_instance_id_png_keeps_the_raw_16_bit_ids(tmp_path: Path) -> None:
+    # the simulator's truth masks: ids as written, 0 "nothing", above 255 too (no renumbering)
+    ids = np.zeros((4, 5), np.uint16)
+    ids[1:3, 1:4] = 7
+    ids[3, :] = 40000
+    path = tmp_path / "123.png"
+    Image.fromarray(ids).save(path)
+    got = read_instance_id_png(path)
+    assert got.dtype == np.uint16
+    np.testing.assert_array_equal(got, ids)
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(b"not a png")
+    with pytest.raises(InputError, match="PNG"):
+        read_instance_id_png(bad)

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from anomap.core.findings import Finding
 from anomap.errors import InputError
-from anomap.fusion.findings import Finding
 from anomap.quantify import DefectMeasurement, QuantifyConfig, quantify_defects, to_findings
 from anomap.quantify.synthetic import (
     jagged_crack,
@@ -173,7 +173,9 @@ def test_two_defects_far_apart_are_two_clusters_and_findings() -> None:
     assert f.point_count == ms[0].n_points
     assert f.modalities == ()
     assert f.defect_class == "patch" and f.severity == ms[0].severity
+    assert f.kind == "defect" and f.object_id is None
     record = f.to_json()
+    assert record["kind"] == "defect"
     assert record["measurements"]["area_m2"] == pytest.approx(ms[0].area_m2)
     # findings.json round trip: what is written reads back the same
     back = Finding.from_json(record)

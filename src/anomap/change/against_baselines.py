@@ -4,11 +4,11 @@
 For a capture recording (RGB-D + thermal stop-and-capture) every object is compared with the
 baselines' (anomap.change.extract: percentile distance D, Eq. 8; relative ΔT, Fig. 9; the mean
 over baselines, Eq. 5) and decided by threshold rules or a trained model
-(``anomap change train``); changed objects become findings (``defect_class`` deformation,
-leakage or foreign_object, with ``displacement_mm``/``delta_t_c`` measurements and before/after
-thumbnails). For any recording with a map, the whole map is compared with the first baseline's
-(aligned, C2C + M3C2: ``change_map.ply``). ``changes.json`` keeps every compared object for
-``anomap history``.
+(``anomap change train``); changed objects become findings (kind ``change``, ``defect_class``
+deformation, leakage or foreign_object, the ``object_id``, ``displacement_mm``/``delta_t_c``
+measurements and before/after thumbnails). For any recording with a map, the whole map is
+compared with the first baseline's (aligned, C2C + M3C2: ``change_map.ply``). ``changes.json``
+keeps every compared object for ``anomap history``.
 """
 
 from __future__ import annotations
@@ -121,8 +121,8 @@ def baseline_sources(
     """(folder, manifest) of each baseline, checked before anything runs: its manifest, its
     recording where the manifest says, the change model's file; and that no baseline is given
     twice or is an inspection of ``recording`` (the one being inspected)."""
-    from anomap.change.dataset import first_repeat
     from anomap.errors import InputError
+    from anomap.inputs import first_repeat
 
     # a repeated baseline would count twice in the mean over baselines (Eq. 5)
     repeat = first_repeat(cc.baselines)
@@ -166,9 +166,8 @@ def compare_with_baselines(
     baselines: list[tuple[Path, dict[str, Any]]],
 ) -> tuple[Any, ChangeOutcome | None]:
     """The fusion result with change findings added (ids after the others) and the map's
-    ``finding_id`` set on their points; None when no baseline is given."""
-    import dataclasses
-
+    ``finding_id`` set on their points (``FusionResult.extended``); None when no baseline is
+    given."""
     if not baselines:
         return fused, None
     outcome = ChangeOutcome()
@@ -184,12 +183,7 @@ def compare_with_baselines(
     _write_changes(staging, outcome, baselines)
     if not findings:
         return fused, outcome
-    fields = dict(fused.fields)
-    finding_id = np.array(fields.get("finding_id", np.zeros(len(cloud), np.int32)), np.int32)
-    for f in findings:
-        finding_id[np.asarray(f.point_indices, dtype=np.int64)] = f.id
-    fields["finding_id"] = finding_id
-    return dataclasses.replace(fused, findings=(*fused.findings, *findings), fields=fields), outcome
+    return fused.extended(findings), outcome
 
 
 def _is_capture_recording(folder: Path) -> bool:
@@ -484,16 +478,13 @@ def _change_finding(
     that take its id."""
     from scipy.spatial import cKDTree
 
-    from anomap.fusion.findings import Finding, pca_box
+    from anomap.core.findings import Finding, pca_box
 
     pts = test.objects[object_id].points
     box = pca_box(pts)
     dist, _ = cKDTree(pts).query(cloud.positions, distance_upper_bound=cc.map_radius_m)
     near = np.flatnonzero(np.isfinite(dist))
-    measurements: dict[str, float] = {
-        "object_id": float(object_id),
-        "baselines": float(n_baselines),
-    }
+    measurements: dict[str, float] = {"baselines": float(n_baselines)}
     for key in ("displacement_mm", "displacement_corrected_mm", "delta_t_c", "delta_t_spot_c"):
         if np.isfinite(row[key]):
             measurements[key] = float(row[key])
@@ -508,6 +499,7 @@ def _change_finding(
     size = sorted(box.size_m, reverse=True)
     return Finding(
         id=fid,
+        kind="change",
         level="alarm" if confident else "warning",
         modalities=(),
         center_m=box.center_m,
@@ -519,6 +511,7 @@ def _change_finding(
         low_confidence=not confident,
         confidence_notes=tuple(notes),
         defect_class=kind,
+        object_id=int(object_id),
         measurements=measurements,
         point_indices=tuple(int(i) for i in near),
     )

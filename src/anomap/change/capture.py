@@ -10,8 +10,9 @@ colour segmenter).
 
 :func:`load_captures` reads an anomap recording with its rig (any format
 ``anomap.io.recording.open_recording`` reads) and returns one capture per depth image, which for
-a stop-and-capture recording is one per stop. ``masks="truth"`` imports the simulator's truth
-instance masks (``truth/masks/depth/<stamp>.png``, docs/simulator.md). A capture without any
+a stop-and-capture recording is one per stop. ``masks="truth"`` imports the instance masks
+beside the recording (``truth/masks/depth/<stamp>.png``, as the simulator writes them,
+docs/simulator.md), read by :func:`anomap.io.masks.read_instance_id_png`. A capture without any
 pose (a fixed station or a handheld hub: no odometry, no /tf) is taken in its own frame when
 the captures are registered to the baselines (``global_alignment="fpfh_ransac_icp"``).
 """
@@ -432,13 +433,13 @@ def _truth_labels(truth: Path) -> dict[int, str]:
 def _truth_mask(
     truth: Path, sensor: str, stamp_ns: int, shape: tuple[int, ...]
 ) -> NDArray[np.int32]:
-    from anomap.sim.truth import read_mask
+    from anomap.io.masks import read_instance_id_png
 
     path = truth / "masks" / sensor / f"{stamp_ns}.png"
     if not path.is_file():
         msg = f"no truth mask {path} for the depth image at {stamp_ns}; regenerate the inspection"
         raise InputError(msg)
-    mask = read_mask(path).astype(np.int32)
+    mask = read_instance_id_png(path).astype(np.int32)
     if mask.shape != tuple(shape):
         msg = f"the truth mask {path} is {mask.shape}, the depth image {tuple(shape)}"
         raise InputError(msg)

@@ -838,7 +838,7 @@ def dataset_features(
     *,
     progress: DatasetProgress | None = None,
 ) -> dict[str, FeatureVector]:
-    """Features of every sample of a :class:`anomap.change.dataset.Dataset`, cached per
+    """Features of every sample of a :class:`anomap.change.study.dataset.Dataset`, cached per
     sample in ``out_dir/features/<sample>.json`` (resumable: valid files are reused; a file
     is written atomically when its sample is done). Baselines are prepared once, and only
     when a sample needs computing. Returns {sample key: FeatureVector}."""

@@ -28,13 +28,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from anomap.change.dataset import first_repeat
+from anomap.core.findings import finding_kind, finding_object_id
 from anomap.errors import InputError
+from anomap.inputs import first_repeat
 from anomap.io.jsonfile import json_text
 
 FloatArray = NDArray[np.float64]
 
-#: Defect classes of change findings (the findings of anomap.change.against_baselines).
+#: Defect classes of change findings (the findings of anomap.change.against_baselines). A
+#: finding's ``kind`` (``change``) says whether it is one; this is the list of their classes.
 CHANGE_CLASSES = ("deformation", "leakage", "foreign_object")
 HISTORY_SCHEMA_VERSION = 1
 
@@ -199,10 +201,9 @@ def site_history(out_dirs: Sequence[Path | str], *, tolerance_m: float = 0.25) -
     meta: dict[int, dict[str, Any]] = {}
     for k, ins in enumerate(insp):
         flagged = {
-            int(f["measurements"]["object_id"]): f
+            oid: f
             for f in ins.findings
-            if f.get("defect_class") in CHANGE_CLASSES
-            and "object_id" in (f.get("measurements") or {})
+            if finding_kind(f) == "change" and (oid := finding_object_id(f)) is not None
         }
         for o in ins.objects:
             j = int(o["object_id"])
@@ -230,9 +231,7 @@ def site_history(out_dirs: Sequence[Path | str], *, tolerance_m: float = 0.25) -
         for j, pts in sorted(by_id.items())
     ]
     # the other findings, by position
-    others = [
-        [f for f in ins.findings if f.get("defect_class") not in CHANGE_CLASSES] for ins in insp
-    ]
+    others = [[f for f in ins.findings if finding_kind(f) != "change"] for ins in insp]
     ids = match_by_position(
         [np.array([f["center"] for f in fs], dtype=np.float64).reshape(-1, 3) for fs in others],
         tolerance_m=tolerance_m,

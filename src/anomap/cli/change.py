@@ -33,8 +33,8 @@ ConfigOpt = Annotated[
 
 
 def _setup(dataset: Path, out: Path | None, config: Path | None) -> tuple[Any, Path, Any]:
-    from anomap.change.dataset import load_dataset
-    from anomap.change.evaluate import load_change_config
+    from anomap.change.study.dataset import load_dataset
+    from anomap.change.study.evaluate import load_change_config
 
     work = out or (dataset.parent / "change_out")
     # a cache of features and models, kept between runs: an interrupted run goes on
@@ -59,7 +59,7 @@ def features(dataset: DatasetArg, out: OutOpt = None, config: ConfigOpt = None) 
 
 def train(dataset: DatasetArg, out: OutOpt = None, config: ConfigOpt = None) -> None:
     """Train the MLP of each feature set on the train split of DATASET (models/)."""
-    from anomap.change.evaluate import train_dataset_models
+    from anomap.change.study.evaluate import train_dataset_models
 
     ds, work, cfg = _setup(dataset, out, config)
     stages = StageProgress()
@@ -119,7 +119,7 @@ def _print_tables(report: dict[str, Any]) -> None:
 def eval_(dataset: DatasetArg, out: OutOpt = None, config: ConfigOpt = None) -> None:
     """Train on the train split, score the test split and print the seed's Tables 5-8
     (also written to eval.json)."""
-    from anomap.change.evaluate import evaluate_dataset
+    from anomap.change.study.evaluate import evaluate_dataset
 
     ds, work, cfg = _setup(dataset, out, config)
     stages = StageProgress()
@@ -162,7 +162,7 @@ def dataset(
 ) -> None:
     """Simulate the STF-Inspector protocol into OUT: baselines/, samples/ (classes 00/10/01/11) and,
     once all are complete, OUT/dataset.yaml. Rerun to resume an interrupted run."""
-    from anomap.change.simdata import make_change_dataset
+    from anomap.change.study.simdata import make_change_dataset
 
     guard_output(out, inputs=[], folder=True, what="dataset folder", resumable=True)
     platform: dict[str, float | int] = {}

@@ -40,9 +40,9 @@ def repeat(
     """Associate the findings of repeated runs by their centers and report, per finding, how
     often it was found and the spread (std, max deviation in m) of its peak location and value
     per modality, and which finding held each run's maximum."""
+    from anomap.core.findings import Finding
     from anomap.errors import InputError
     from anomap.fusion.config import RepeatConfig
-    from anomap.fusion.findings import Finding
     from anomap.fusion.repeat import format_repeat_table, repeatability
     from anomap.io.findings import read_findings
 

@@ -5,6 +5,8 @@ The stage's entry point is :func:`fuse`: a labelled map in, a :class:`FusionResu
 ``to_json()`` is findings.json, its ``fields`` go into map.ply).
 """
 
+# the records are anomap.core.findings'; exported here too
+from anomap.core.findings import AcousticSourceEstimate, Finding, ModalityStats, OrientedBox
 from anomap.fusion.config import (
     AlarmConfig,
     CodingConfig,
@@ -14,15 +16,8 @@ from anomap.fusion.config import (
     RepeatConfig,
     WarningConfig,
 )
-from anomap.fusion.findings import (
-    Finding,
-    FusionResult,
-    ModalityStats,
-    ModalityValues,
-    OrientedBox,
-    fuse,
-)
-from anomap.fusion.reflections import AcousticSourceEstimate, AcousticView, Reflection
+from anomap.fusion.findings import FusionResult, ModalityValues, fuse
+from anomap.fusion.reflections import AcousticView, Reflection
 
 __all__ = [
     "AcousticSourceEstimate",

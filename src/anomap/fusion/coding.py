@@ -15,8 +15,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from anomap.core.clustering import as_points
 from anomap.errors import InputError
-from anomap.fusion.alarms import as_points
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

@@ -23,11 +23,13 @@ two modalities). Per finding:
 A warning is a thermal cluster below the alarm that is clearly warmer than its surroundings
 (:func:`anomap.fusion.alarms.thermal_warnings`); it is reported with level ``warning`` and its
 contrast, and it is never an alarm.
+
+The records (:class:`Finding`, :class:`ModalityStats`, :class:`OrientedBox`, :func:`pca_box`)
+are in :mod:`anomap.core.findings`; this module exports them too, for code written before.
 """
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
@@ -35,13 +37,28 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from anomap.core.clustering import as_points, cluster_points
+
+# The records live in anomap.core.findings; they are exported here too so that code importing
+# them from anomap.fusion.findings keeps working (new code imports them from anomap.core).
+from anomap.core.findings import (
+    MODALITIES,
+    UNITS,
+    AcousticSourceEstimate,
+    Finding,
+    Findings,
+    Level,
+    Modality,
+    ModalityStats,
+    OrientedBox,
+    Vec3,
+    pca_box,
+)
 from anomap.errors import InputError
 from anomap.fusion.alarms import (
     WarmCluster,
     alarm_mask,
-    as_points,
     as_values,
-    cluster_points,
     thermal_warnings,
 )
 from anomap.fusion.coding import anomaly_rgb, common_alarm_mask
@@ -50,7 +67,6 @@ from anomap.fusion.reflections import (
     EXPLAINED_DIRECT,
     EXPLAINED_REFLECTION,
     AcousticAnalysis,
-    AcousticSourceEstimate,
     AcousticView,
     Explanation,
     PeakRays,
@@ -62,12 +78,6 @@ from anomap.fusion.reflections import (
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
-
-Modality = Literal["thermal", "acoustic"]
-Level = Literal["alarm", "warning"]
-MODALITIES: tuple[Modality, ...] = ("thermal", "acoustic")
-UNITS: dict[str, str] = {"thermal": "degC", "acoustic": "dB"}
-Vec3 = tuple[float, float, float]
 
 
 def _xyz(a: ArrayLike) -> Vec3:
@@ -150,211 +160,7 @@ class ModalityValues:
 
 
 # --------------------------------------------------------------------------------------------
-# records
-
-
-@dataclass(frozen=True)
-class OrientedBox:
-    """A PCA box: center_m (3,), axes: three unit row vectors (longest side first), size_m:
-    full side lengths along them (m)."""
-
-    center_m: Vec3
-    axes: tuple[Vec3, Vec3, Vec3]
-    size_m: Vec3
-
-    def corners(self) -> FloatArray:
-        """(8, 3) the box's corners, map frame (for outlining a finding in an image)."""
-        c = np.asarray(self.center_m)
-        a = np.asarray(self.axes)
-        h = 0.5 * np.asarray(self.size_m)
-        signs = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))
-        out: FloatArray = c[None, :] + np.einsum("kj,j,ji->ki", signs, h, a)
-        return out
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "center": list(self.center_m),
-            "axes": [list(a) for a in self.axes],
-            "size_m": list(self.size_m),
-            "corners": self.corners().tolist(),
-        }
-
-    @staticmethod
-    def from_json(d: Mapping[str, Any]) -> OrientedBox:
-        a0, a1, a2 = (_xyz(a) for a in d["axes"])
-        return OrientedBox(_xyz(d["center"]), (a0, a1, a2), _xyz(d["size_m"]))
-
-
-@dataclass(frozen=True)
-class ModalityStats:
-    """One modality of a finding (module docstring). location_m: where the modality puts the
-    finding (thermal: centroid of its alarmed points; acoustic: its alarmed point nearest to the
-    triangulated source, else their centroid); peak_frame: frame index of the peak (None when
-    the labeling gave no frames); source: the triangulated acoustic source (acoustic)."""
-
-    modality: Modality
-    peak: float
-    mean: float
-    location_m: Vec3
-    peak_position_m: Vec3
-    peak_frame: int | None
-    points: int
-    views: int
-    frames: tuple[int, ...]
-    source: AcousticSourceEstimate | None = None
-
-    @property
-    def unit(self) -> str:
-        return UNITS[self.modality]
-
-
-@dataclass(frozen=True)
-class Finding:
-    """One place on the asset with an alarm (or a warning). See the module docstring and
-    docs/findings.md. point_indices: its alarmed points, indices into the fused map (in memory
-    only; map.ply's ``finding_id`` field holds the same)."""
-
-    id: int
-    level: Level
-    modalities: tuple[Modality, ...]
-    center_m: Vec3
-    extent: OrientedBox
-    stats: tuple[ModalityStats, ...]
-    area_m2: float
-    area_method: str
-    point_count: int
-    low_confidence: bool
-    confidence_notes: tuple[str, ...] = ()
-    contrast_c: float | None = None
-    surroundings_c: float | None = None
-    defect_class: str | None = None
-    """Class of a measured defect (anomap.quantify: crack, spall, ...); None for the alarm and
-    warning findings of the thermal/acoustic fusion. A defect finding has no modalities."""
-    severity: str | None = None
-    """Severity from ``QuantifyConfig.severity_rules`` (defects only)."""
-    measurements: Mapping[str, float] = field(default_factory=dict, compare=False)
-    """A defect's measures (m, m², m³): area_m2, convex_area_m2, box_width_m, box_length_m,
-    box_area_m2, max_extent_m, and where they apply length_m, mean_width_m (cracks), depth_m,
-    volume_m3 (spalls)."""
-    point_indices: tuple[int, ...] = field(default=(), compare=False, repr=False)
-
-    def stat(self, modality: Modality) -> ModalityStats | None:
-        """The statistics of ``modality``, None if the finding does not hold it."""
-        return next((s for s in self.stats if s.modality == modality), None)
-
-    def to_json(self) -> dict[str, Any]:
-        """The finding's record in findings.json (docs/findings.md)."""
-        by = {s.modality: s for s in self.stats}
-        source = by["acoustic"].source if "acoustic" in by else None
-        return {
-            "id": self.id,
-            "level": self.level,
-            "modalities": list(self.modalities),
-            "center": list(self.center_m),
-            "extent": self.extent.to_json(),
-            "peak": {m: s.peak for m, s in by.items()},
-            "mean": {m: s.mean for m, s in by.items()},
-            "location": {m: list(s.location_m) for m, s in by.items()},
-            "unit": {m: s.unit for m, s in by.items()},
-            "peak_position": {m: list(s.peak_position_m) for m, s in by.items()},
-            "peak_frame": {m: s.peak_frame for m, s in by.items()},
-            "points": {m: s.points for m, s in by.items()},
-            "views": {m: s.views for m, s in by.items()},
-            "frames": {m: list(s.frames) for m, s in by.items()},
-            "point_count": self.point_count,
-            "area_m2": self.area_m2,
-            "area_method": self.area_method,
-            "low_confidence": self.low_confidence,
-            "confidence_notes": list(self.confidence_notes),
-            "contrast_c": self.contrast_c,
-            "surroundings_c": self.surroundings_c,
-            "acoustic_source": None if source is None else source.to_json(),
-            "defect_class": self.defect_class,
-            "severity": self.severity,
-            "measurements": {k: float(v) for k, v in self.measurements.items()},
-        }
-
-    @staticmethod
-    def from_json(d: Mapping[str, Any]) -> Finding:
-        """A finding read back from findings.json (``to_json``'s inverse; point_indices are
-        not stored there)."""
-        try:
-            modalities = tuple(d["modalities"])
-            stats = []
-            for m in modalities:
-                frame = d["peak_frame"].get(m)
-                source = None
-                if m == "acoustic" and d.get("acoustic_source") is not None:
-                    source = AcousticSourceEstimate.from_json(d["acoustic_source"])
-                stats.append(
-                    ModalityStats(
-                        modality=m,
-                        peak=float(d["peak"][m]),
-                        mean=float(d["mean"][m]),
-                        location_m=_xyz(d["location"][m]),
-                        peak_position_m=_xyz(d["peak_position"][m]),
-                        peak_frame=None if frame is None else int(frame),
-                        points=int(d["points"][m]),
-                        views=int(d["views"][m]),
-                        frames=tuple(int(f) for f in d["frames"][m]),
-                        source=source,
-                    )
-                )
-            return Finding(
-                id=int(d["id"]),
-                level=d["level"],
-                modalities=modalities,
-                center_m=_xyz(d["center"]),
-                extent=OrientedBox.from_json(d["extent"]),
-                stats=tuple(stats),
-                area_m2=float(d["area_m2"]),
-                area_method=str(d["area_method"]),
-                point_count=int(d["point_count"]),
-                low_confidence=bool(d["low_confidence"]),
-                confidence_notes=tuple(d.get("confidence_notes", ())),
-                contrast_c=None if d.get("contrast_c") is None else float(d["contrast_c"]),
-                surroundings_c=(
-                    None if d.get("surroundings_c") is None else float(d["surroundings_c"])
-                ),
-                defect_class=d.get("defect_class"),
-                severity=d.get("severity"),
-                measurements={str(k): float(v) for k, v in (d.get("measurements") or {}).items()},
-            )
-        except (KeyError, TypeError, ValueError) as err:
-            msg = (
-                f"finding {d.get('id', '?')}: malformed record ({type(err).__name__}: {err}); "
-                "see docs/findings.md for the format"
-            )
-            raise InputError(msg) from err
-
-
-# --------------------------------------------------------------------------------------------
 # kernels
-
-
-def pca_box(points: ArrayLike) -> OrientedBox:
-    """The PCA box of (K, 3) points: axes the covariance's eigenvectors (largest variance
-    first, right-handed), sides the points' full range along each axis, centred on that range.
-    """
-    p = as_points(points)
-    if p.shape[0] == 0:
-        msg = "a box needs at least one point"
-        raise InputError(msg)
-    mean = p.mean(axis=0)
-    q = p - mean
-    cov = np.einsum("ki,kj->ij", q, q) / max(p.shape[0], 1)
-    _, vec = np.linalg.eigh(cov)
-    axes = vec[:, ::-1].T.copy()  # rows, largest first
-    axes[2] = np.cross(axes[0], axes[1])
-    for k in range(3):  # a sign convention: the largest component positive
-        if axes[k][int(np.argmax(np.abs(axes[k])))] < 0:
-            axes[k] = -axes[k]
-    axes[2] = np.cross(axes[0], axes[1])
-    coords = np.einsum("kj,ij->ki", q, axes)
-    lo, hi = coords.min(axis=0), coords.max(axis=0)
-    center = mean + np.einsum("i,ij->j", 0.5 * (lo + hi), axes)
-    a0, a1, a2 = (_xyz(a) for a in axes)
-    return OrientedBox(_xyz(center), (a0, a1, a2), _xyz(hi - lo))
 
 
 def projected_area_m2(
@@ -574,6 +380,13 @@ class FusionResult:
     config: FusionConfig
     rays: PeakRays = field(default_factory=PeakRays.empty, repr=False)
 
+    def extended(self, new: Sequence[Finding]) -> FusionResult:
+        """This result with ``new`` findings (defects, changes) after its own: renumbered after
+        them and their ids in the map's ``finding_id`` (:meth:`Findings.extend`)."""
+        merged = Findings(self.findings, self.fields["finding_id"]).extend(new)
+        fields = {**self.fields, "finding_id": merged.finding_id}
+        return replace(self, findings=merged.findings, fields=fields)
+
     def to_json(self) -> dict[str, Any]:
         """The findings.json document (docs/findings.md), without ``schema_version`` (the
         writer, :func:`anomap.io.findings.write_findings`, adds it)."""
@@ -615,6 +428,7 @@ def _finding(
     )
     return Finding(
         id=fid,
+        kind="alarm",
         level=level,
         modalities=tuple(s.modality for s in stats),
         center_m=_xyz(np.mean([s.location_m for s in stats], axis=0)),
@@ -775,10 +589,8 @@ def fuse(
 
     # 6. ids by severity; the map's finding_id; reflections linked to the finding of their source
     found.sort(key=lambda f: _severity(f, cfg))
-    findings = tuple(replace(f, id=k + 1) for k, f in enumerate(found))
-    finding_id = np.zeros(n, dtype=np.int32)
-    for f in findings:
-        finding_id[list(f.point_indices)] = f.id
+    numbered = Findings.empty(n).extend(found)
+    findings, finding_id = numbered.findings, numbered.finding_id
     reflections = []
     for j, r in enumerate(analysis.reflections):
         holder = None
@@ -838,8 +650,12 @@ def _nearest_finding(
 __all__ = [
     "MODALITIES",
     "UNITS",
+    "AcousticSourceEstimate",
     "Finding",
+    "Findings",
     "FusionResult",
+    "Level",
+    "Modality",
     "ModalityStats",
     "ModalityValues",
     "OrientedBox",

@@ -39,15 +39,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from anomap.core.camera import CameraModel
+from anomap.core.clustering import as_points, cluster_points
+
+# the record lives in anomap.core.findings; exported here too (import it from there)
+from anomap.core.findings import AcousticSourceEstimate as AcousticSourceEstimate
 from anomap.errors import InputError
-from anomap.fusion.alarms import as_points, cluster_points
 from anomap.fusion.config import ReflectionConfig
 
 FloatArray = NDArray[np.float64]
@@ -173,67 +176,6 @@ class PeakRays:
 
 # --------------------------------------------------------------------------------------------
 # records
-
-
-@dataclass(frozen=True)
-class AcousticSourceEstimate:
-    """A triangulated acoustic source (or mirror image of one).
-
-    position_m: least-squares point of its rays, map frame; kind: ``direct`` or
-    ``reflection``; frames: the frames whose peaks it explains; peak_db: the loudest of those
-    peaks; residual_rms_deg / residual_max_deg: angular ray residuals at ``position_m``;
-    parallax_deg: the widest angle between two of its rays (depth is well determined above a
-    few degrees); blocked_fraction: share of its frames whose camera → source segment crosses
-    a map surface; position_sigma_m: 1σ of the position along its worst-determined direction
-    (:func:`position_sigma_m`, usually the line of sight). ray_indices: into the
-    :class:`PeakRays` it was found in (not serialised).
-    """
-
-    id: int
-    position_m: tuple[float, float, float]
-    kind: Literal["direct", "reflection"]
-    frames: tuple[int, ...]
-    peak_db: float
-    residual_rms_deg: float
-    residual_max_deg: float
-    parallax_deg: float
-    blocked_fraction: float
-    position_sigma_m: float
-    ray_indices: tuple[int, ...] = field(default=(), compare=False, repr=False)
-
-    @property
-    def views(self) -> int:
-        return len(self.frames)
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "id": self.id,
-            "kind": self.kind,
-            "position": list(self.position_m),
-            "frames": list(self.frames),
-            "views": self.views,
-            "peak_db": self.peak_db,
-            "residual_rms_deg": self.residual_rms_deg,
-            "residual_max_deg": self.residual_max_deg,
-            "parallax_deg": self.parallax_deg,
-            "blocked_fraction": self.blocked_fraction,
-            "position_sigma_m": self.position_sigma_m,
-        }
-
-    @staticmethod
-    def from_json(d: dict[str, Any]) -> AcousticSourceEstimate:
-        return AcousticSourceEstimate(
-            id=int(d["id"]),
-            position_m=_xyz(d["position"]),
-            kind=d["kind"],
-            frames=tuple(int(f) for f in d["frames"]),
-            peak_db=float(d["peak_db"]),
-            residual_rms_deg=float(d["residual_rms_deg"]),
-            residual_max_deg=float(d["residual_max_deg"]),
-            parallax_deg=float(d["parallax_deg"]),
-            blocked_fraction=float(d["blocked_fraction"]),
-            position_sigma_m=float(d["position_sigma_m"]),
-        )
 
 
 @dataclass(frozen=True)

@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from anomap.core.findings import MODALITIES, UNITS, Finding, Modality
 from anomap.errors import InputError
-from anomap.fusion.findings import MODALITIES, UNITS, Finding, Modality
 
 Vec3 = tuple[float, float, float]
 

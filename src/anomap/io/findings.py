@@ -21,6 +21,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from anomap.core.findings import finding_object_id
 from anomap.errors import FormatError, InputError
 from anomap.io.atomic import atomic_write_text
 
@@ -61,6 +62,8 @@ class SourceRecord(_Record):
 
 class FindingRecord(_Record):
     id: int = Field(ge=1)
+    # optional (schema_version 1 files before it have none; core.findings.finding_kind infers it)
+    kind: Literal["alarm", "defect", "change"] | None = None
     level: Literal["alarm", "warning"]
     modalities: list[Modality]
     center: Vec3
@@ -84,12 +87,20 @@ class FindingRecord(_Record):
     acoustic_source: SourceRecord | None = None
     defect_class: str | None = None
     severity: str | None = None
+    # optional: a change finding's object (before it, measurements["object_id"])
+    object_id: int | None = None
     measurements: dict[str, Finite] = {}
 
     @model_validator(mode="after")
     def _per_modality(self) -> FindingRecord:
         if not self.modalities and self.defect_class is None:
             msg = f"finding {self.id}: no modalities and no defect_class (one of them is needed)"
+            raise ValueError(msg)
+        if self.kind == "alarm" and not self.modalities:
+            msg = f"finding {self.id}: kind alarm with no modalities"
+            raise ValueError(msg)
+        if self.kind in ("defect", "change") and self.defect_class is None:
+            msg = f"finding {self.id}: kind {self.kind} with no defect_class"
             raise ValueError(msg)
         if len(set(self.modalities)) != len(self.modalities):
             msg = f"finding {self.id}: modalities repeat: {self.modalities}"
@@ -147,8 +158,9 @@ class FindingsFileRecord(_Record):
 
 @dataclass(frozen=True)
 class FindingsDocument:
-    """A findings.json read back: the records as JSON dicts (``anomap.fusion.Finding.from_json``
-    and ``Reflection.from_json`` turn them into records), validated against the schema.
+    """A findings.json read back: the records as JSON dicts (``Finding.from_json`` of
+    anomap.core.findings and ``Reflection.from_json`` turn them into records), validated against
+    the schema.
 
     extra: the other top-level keys (``alarm_levels``, ``config``, a producer's own).
     """
@@ -184,7 +196,8 @@ def findings_paths(path: Path | str) -> tuple[Path, Path]:
     return p / FINDINGS_JSON, p / FINDINGS_CSV
 
 
-#: The measurements of defect and change findings that findings.csv shows, one column each.
+#: The measurements of defect and change findings that findings.csv shows, one column each
+#: (then the change findings' ``object_id``).
 MEASUREMENT_COLUMNS: tuple[str, ...] = (
     "length_m",
     "depth_m",
@@ -194,7 +207,6 @@ MEASUREMENT_COLUMNS: tuple[str, ...] = (
     "displacement_mm",
     "delta_t_c",
     "probability",
-    "object_id",
 )
 
 CSV_COLUMNS: tuple[str, ...] = (
@@ -222,6 +234,7 @@ CSV_COLUMNS: tuple[str, ...] = (
     "defect_class",
     "severity",
     *MEASUREMENT_COLUMNS,
+    "object_id",
 )
 
 
@@ -266,6 +279,7 @@ def findings_csv(findings: Sequence[Mapping[str, Any]]) -> str:
                 f.get("defect_class") or "",
                 f.get("severity") or "",
                 *(_num((f.get("measurements") or {}).get(k)) for k in MEASUREMENT_COLUMNS),
+                _num(finding_object_id(f)),
             ]
         )
     return buf.getvalue()

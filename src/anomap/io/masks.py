@@ -156,6 +156,16 @@ def _read_binary_png(path: Path) -> NDArray[np.int64]:
     return nonzero
 
 
+def read_instance_id_png(path: Path | str) -> NDArray[np.uint16]:
+    """A 16-bit single-channel PNG of instance ids, 0 "nothing" (the simulator's
+    ``truth/masks/<sensor>/<stamp>.png``, a recording's imported masks): (H, W) uint16, the
+    raw values (no renumbering, unlike :func:`read_mask_png` with ``mode="instance"``)."""
+    from anomap.io.images import read_image_file
+
+    mask = read_image_file(path, what="mask", error=InputError, hint="is it a PNG?")
+    return np.asarray(mask, dtype=np.uint16)
+
+
 def write_mask_png(
     path: Path | str, result: SegmentationResult, *, mode: Literal["class", "instance"] = "class"
 ) -> Path:

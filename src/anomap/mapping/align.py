@@ -545,6 +545,15 @@ def _clean(
     dropped as noise. DBSCAN runs on the thinned grid rather than the raw points: the same noise
     is isolated either way, at a fraction of the cost on dense maps."""
     thin = voxel_downsample(points, voxel_m=voxel_m)
+    if thin.shape[0] < MIN_POINTS:
+        # the grid is coarser than the cloud: a larger voxel can only make it worse
+        span = float(np.max(np.ptp(points, axis=0)))
+        msg = (
+            f"voxel {voxel_m:.3g} m thins the {name} cloud (spanning {span:.3g} m) to "
+            f"{thin.shape[0]} points, fewer than the {MIN_POINTS} alignment needs; give a "
+            "smaller --voxel"
+        )
+        raise AlignmentError(msg)
     if config.outlier_removal == "none":
         return thin, 0
     eps = config.dbscan_eps_factor * max(voxel_m, point_spacing(thin))

@@ -17,8 +17,6 @@ The map frame is the base frame at the first sweep, levelled by gravity when the
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -673,12 +671,11 @@ def _write_outputs(
     config: MapJobConfig,
 ) -> None:
     from anomap.config.loading import save_yaml
+    from anomap.io.atomic import staged_output_dir
     from anomap.io.pointcloud import write_point_cloud
     from anomap.io.trajectory import write_tum
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
-    try:
+    with staged_output_dir(out, merge=OUTPUT_FILES) as staging:
         write_tum(staging / "trajectory.tum", trajectory)
         write_point_cloud(staging / "map.ply", cloud)
         write_json(staging / "quality.json", quality)
@@ -687,8 +684,3 @@ def _write_outputs(
             config.model_dump(mode="json"),
             header="# anomap map: the configuration this map was made with, defaults filled in",
         )
-        out.mkdir(exist_ok=True)
-        for name in OUTPUT_FILES:
-            (staging / name).replace(out / name)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)

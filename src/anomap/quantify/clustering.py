@@ -1,6 +1,6 @@
 """Euclidean clustering of the labelled points of one class (Charron et al. Sec. 3.3.2: "points are
 separated into groups (or objects) using Euclidean distance segmentation"): single linkage on
-scipy's KD-tree (:func:`anomap.fusion.alarms.cluster_points` with ``min_points = 1``), clusters
+scipy's KD-tree (:func:`anomap.core.clustering.cluster_points` with ``min_points = 1``), clusters
 smaller than ``min_points`` dropped as label noise."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from anomap.fusion.alarms import as_points, cluster_points
+from anomap.core.clustering import as_points, cluster_points
 
 IntArray = NDArray[np.int64]
 

@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from anomap.core.clustering import as_points
+from anomap.core.findings import Finding, pca_box
 from anomap.errors import InputError
-from anomap.fusion.alarms import as_points
-from anomap.fusion.findings import Finding, pca_box
 from anomap.quantify.area import (
     convex_area_m2,
     density_per_m2,
@@ -320,9 +320,9 @@ def to_findings(
     first_id: int = 1,
     config: QuantifyConfig | None = None,
 ) -> tuple[Finding, ...]:
-    """Findings of ``anomap inspect`` for measured defects: level ``alarm``, no modalities, the
-    PCA box of the defect's points as extent, its concave area (``area_method`` ``defect:<class>``),
-    its ``defect_class``, ``severity`` and ``measurements``.
+    """Findings of ``anomap inspect`` for measured defects: kind ``defect``, level ``alarm``, no
+    modalities, the PCA box of the defect's points as extent, its concave area (``area_method``
+    ``defect:<class>``), its ``defect_class``, ``severity`` and ``measurements``.
     points: (N, 3) the map the measurements' point indices refer to."""
     cfg = config or QuantifyConfig()
     p = as_points(points)
@@ -342,6 +342,7 @@ def to_findings(
         out.append(
             Finding(
                 id=first_id + k,
+                kind="defect",
                 level="alarm",
                 modalities=(),
                 center_m=m.center,

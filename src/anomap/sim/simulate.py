@@ -33,8 +33,6 @@ from __future__ import annotations
 
 import heapq
 import itertools
-import shutil
-import tempfile
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -70,6 +68,7 @@ from anomap.sim.scene import Scene
 from anomap.sim.scenes import DEFAULT_SCENE
 
 if TYPE_CHECKING:
+    from anomap.io.atomic import StagedOutputDir
     from anomap.io.recording.writer import RecordingWriter
 
 FloatArray = NDArray[np.float64]
@@ -721,10 +720,10 @@ def simulate(
         if progress is not None:
             progress(done[0], total)
 
-    # 3. write everything into a staging folder beside out
-    staging = _staging_folder(out)
+    # 3. write everything into a staging folder beside out; 4. the complete output replaces out
+    #    in one rename as the block ends (an exception removes it, out as it was)
     results = []
-    try:
+    with _staged(out, overwrite=overwrite) as staging:
         save_yaml(
             staging / "config.resolved.yaml",
             resolved.model_dump(mode="json"),
@@ -748,36 +747,25 @@ def simulate(
                     plan.duration_ns / S,
                 )
             )
-        # 4. the complete output replaces out in one rename
-        _commit(staging, out, overwrite=overwrite)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
     return SimResult(out, resolved, tuple(results))
 
 
-def _staging_folder(out: Path) -> Path:
-    from anomap.io.atomic import staging_dir
+def _staged(out: Path, *, overwrite: bool) -> StagedOutputDir:
+    """The staging folder ``out.partial-XXXX`` beside ``out``; without ``overwrite`` an ``out``
+    that appeared while simulating is refused, not replaced."""
+    from anomap.io.atomic import staged_output_dir
+
+    def refuse(path: Path) -> None:
+        msg = f"{path} appeared while simulating; pass --overwrite to replace it"
+        raise InputError(msg)
 
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        return staging_dir(out, prefix=f"{out.name}.partial-")
+        return staged_output_dir(
+            out, prefix=f"{out.name}.partial-", check=None if overwrite else refuse
+        )
     except OSError as err:
         msg = f"cannot create {out}: {err.strerror}; check the folder and its permissions"
         raise InputError(msg) from err
-
-
-def _commit(staging: Path, out: Path, *, overwrite: bool) -> None:
-    old: Path | None = None
-    if out.exists() or out.is_symlink():
-        if not overwrite:
-            msg = f"{out} appeared while simulating; pass --overwrite to replace it"
-            raise InputError(msg)
-        old = Path(tempfile.mkdtemp(prefix=f"{out.name}.old-", dir=out.parent)) / out.name
-        out.replace(old)
-    staging.replace(out)
-    if old is not None:
-        shutil.rmtree(old.parent, ignore_errors=True)
 
 
 __all__ = [

@@ -180,11 +180,11 @@ def mask_png_bytes(instance_id: NDArray[np.integer[Any]]) -> bytes:
 
 
 def read_mask(path: Path | str) -> NDArray[np.uint16]:
-    """An instance mask written by :func:`mask_png_bytes`: (H, W) uint16."""
-    from anomap.io.images import read_image_file
+    """An instance mask written by :func:`mask_png_bytes`: (H, W) uint16
+    (:func:`anomap.io.masks.read_instance_id_png`, the product's reader)."""
+    from anomap.io.masks import read_instance_id_png
 
-    mask = read_image_file(path, what="mask", error=InputError, hint="is it a PNG?")
-    return np.asarray(mask, dtype=np.uint16)
+    return read_instance_id_png(path)
 
 
 def _json_text(data: Any) -> str:

@@ -7,9 +7,10 @@
         w.add_topic("/tf_static", "tf2_msgs/msg/TFMessage", latched=True)
         w.write("/velodyne_points", scan, log_ns=scan.stamp_ns + 100_000_000)
 
-Every writer is atomic: it writes into ``PATH.partial-XXXX/`` beside the target and renames the
-result onto ``PATH`` only when the ``with`` block ends cleanly; an exception removes the partial
-folder, so no half-written recording is ever left under the target name. (The result is written
+Every writer is atomic (``anomap.io.atomic.StagedOutputDir``): it writes into
+``PATH.partial-XXXX/`` beside the target and renames the result onto ``PATH`` only when the
+``with`` block ends cleanly; an exception removes the partial folder, so no half-written
+recording is ever left under the target name. (The result is written
 one level down, ``PATH.partial-XXXX/<name>``, because rosbag2 names its storage file after its
 folder: ``run/run.db3`` must not become ``run/run.partial-XXXX.db3``.) An existing recording is
 replaced only with ``overwrite=True``, and only once the new one is complete.
@@ -17,14 +18,13 @@ replaced only with ``overwrite=True``, and only once the new one is complete.
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from anomap.core.records import SensorRecord
 from anomap.errors import InputError
+from anomap.io.atomic import StagedOutputDir
 from anomap.io.recording.base import RecordingFormat
 from anomap.io.recording.encode import (
     LayoutName,
@@ -78,15 +78,17 @@ class RecordingWriter:
             )
             raise InputError(msg)
         try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._staging = Path(
-                tempfile.mkdtemp(prefix=f"{self.path.name}.partial-", dir=self.path.parent)
+            self._stage = StagedOutputDir(
+                self.path,
+                prefix=f"{self.path.name}.partial-",
+                entry=self.path.name,
+                check=None if overwrite else self._refuse,
             )
         except OSError as err:
             msg = f"cannot create {self.path}: {err.strerror}; check the folder and its permissions"
             raise InputError(msg) from err
         #: Where the recording is built; renamed onto ``path`` by :meth:`close`.
-        self.work_path = self._staging / self.path.name
+        self.work_path = self._stage.path / self.path.name
         self.topics: dict[str, TopicSpec] = {}
         self._done = False
 
@@ -158,7 +160,7 @@ class RecordingWriter:
         try:
             self._abort()
         finally:
-            shutil.rmtree(self._staging, ignore_errors=True)
+            self._stage.discard()
 
     def __enter__(self) -> RecordingWriter:
         return self
@@ -175,17 +177,14 @@ class RecordingWriter:
             self.abort()
 
     def _commit(self) -> None:
-        if self.path.exists() or self.path.is_symlink():
-            if not self.overwrite:
-                msg = (
-                    f"{self.path} appeared while writing; pass overwrite=True to replace it, "
-                    "or choose another path"
-                )
-                raise InputError(msg)
-            # Move the old recording into the staging folder so it goes with it.
-            self.path.replace(self._staging / f"{self.path.name}.old")
-        self.work_path.replace(self.path)
-        shutil.rmtree(self._staging, ignore_errors=True)
+        self._stage.publish()
+
+    def _refuse(self, path: Path) -> None:
+        msg = (
+            f"{path} appeared while writing; pass overwrite=True to replace it, "
+            "or choose another path"
+        )
+        raise InputError(msg)
 
     def _check_open(self) -> None:
         if self._done:
@@ -232,7 +231,7 @@ class RosbagWriter(RecordingWriter):
                 self._writer = Writer2(self.work_path, version=9, storage_plugin=plugin)
             self._writer.open()
         except BaseException:
-            shutil.rmtree(self._staging, ignore_errors=True)
+            self._stage.discard()
             raise
 
     def _add_topic(self, spec: TopicSpec) -> None:

@@ -10,10 +10,10 @@ import pytest
 from typer.testing import CliRunner
 
 from anomap.change.config import ChangeConfig
-from anomap.change.dataset import load_dataset
-from anomap.change.evaluate import Confusion, evaluate_variants, tables
 from anomap.change.extract import FEATURE_FILE_FORMAT, config_digest, dataset_features, feature_file
 from anomap.change.features import FeatureVector
+from anomap.change.study.dataset import load_dataset
+from anomap.change.study.evaluate import Confusion, evaluate_variants, tables
 
 
 def test_confusion_rates_as_the_seed() -> None:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from anomap.change.dataset import load_dataset
+from anomap.change.study.dataset import load_dataset
 from anomap.errors import InputError
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from anomap.change.simdata import (
+from anomap.change.study.simdata import (
     DEFORMATION_FAULTS,
     LEAK_FAULTS,
     class_counts,
