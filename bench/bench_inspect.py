@@ -5,7 +5,7 @@ faster than the recording on a 2-core machine, for "a 60 s machine-room recordin
 thermal 640x480 and acoustic at 2 Hz)". This simulates that room (``--lidar vlp16``, the default;
 ``os1_32`` is the scene's own default LiDAR), the A70 thermal camera at 640 x 480 / 5 Hz and the
 acoustic camera at 2 Hz, ``--scale 1``, runs
-:func:`anomap.pipeline.run_inspection` on it and prints one JSON object: wall time, recording
+:func:`anomap.jobs.inspect.run_inspection` on it and prints one JSON object: wall time, recording
 duration, real-time factor (recording / wall, > 1 is faster than the recording), per-stage
 seconds, map points and the findings.
 
@@ -34,7 +34,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
 
-    from anomap.pipeline import InspectConfig, run_inspection
+    from anomap.jobs.inspect import InspectConfig, run_inspection
     from anomap.sim.simulate import SimConfig, simulate
 
     work = Path(tempfile.mkdtemp(prefix="bench_inspect-"))

@@ -145,7 +145,7 @@ def main() -> None:
     args = parser.parse_args()
     warnings.simplefilter("ignore")
 
-    from anomap.mapping.run import run_mapping
+    from anomap.jobs.map import run_mapping
 
     work = args.workdir or Path(tempfile.mkdtemp(prefix="bench_mapping."))
     sim = work / "sim"

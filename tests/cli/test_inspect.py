@@ -1,5 +1,5 @@
 """``anomap inspect`` on the command line: what it writes and prints, and bad input getting one
-line and exit code 2 (the machine room's findings are checked in tests/test_pipeline.py)."""
+line and exit code 2 (the machine room's findings are checked in tests/jobs/test_inspect.py)."""
 
 from __future__ import annotations
 

@@ -135,3 +135,13 @@ def _exists(path: Path) -> bool:
         return path.exists()
     except (OSError, ValueError):
         return False
+
+
+def two_findings_runs(tmp: Path, env: Mapping[str, Path]) -> dict[str, Path]:
+    """``{run1}``, ``{run2}``: two output folders holding an empty findings.json each, and
+    ``{f}``: the second one's file (a ``prepare`` for commands that read findings)."""
+    doc = '{"format": "anomap-findings", "version": 1, "findings": []}\n'
+    for name in ("run1", "run2"):
+        (tmp / name).mkdir()
+        (tmp / name / "findings.json").write_text(doc)
+    return {"run1": tmp / "run1", "run2": tmp / "run2", "f": tmp / "run2" / "findings.json"}

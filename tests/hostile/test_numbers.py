@@ -9,7 +9,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 import pytest
-from tests.hostile.harness import Case, cases_param, run_case
+from tests.hostile.harness import Case, cases_param, run_case, two_findings_runs
 
 
 def _rig_with(line: str) -> object:
@@ -34,14 +34,6 @@ def _config(text: str) -> object:
         return {"config": tmp / "config.yaml"}
 
     return prepare
-
-
-def _findings(tmp: Path, env: Mapping[str, Path]) -> dict[str, Path]:
-    doc = '{"format": "anomap-findings", "version": 1, "findings": []}\n'
-    for name in ("run1", "run2"):
-        (tmp / name).mkdir()
-        (tmp / name / "findings.json").write_text(doc)
-    return {"run1": tmp / "run1", "run2": tmp / "run2"}
 
 
 CASES = [
@@ -72,19 +64,19 @@ CASES = [
     Case(
         "repeat-radius-nan",
         ("repeat", "{run1}", "{run2}", "--radius-m", "nan"),
-        prepare=_findings,
+        prepare=two_findings_runs,
         message="finite",
     ),
     Case(
         "history-tolerance-nan",
         ("history", "{run1}", "{run2}", "--tolerance-m", "nan"),
-        prepare=_findings,
+        prepare=two_findings_runs,
         message="finite",
     ),
     Case(
         "history-tolerance-inf",
         ("history", "{run1}", "{run2}", "--tolerance-m", "-inf"),
-        prepare=_findings,
+        prepare=two_findings_runs,
         message="finite",
     ),
     Case("align-voxel-inf", ("align", "{tiny}", "{tiny}", "--voxel", "inf"), message="finite"),

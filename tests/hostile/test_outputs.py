@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tests.hostile.harness import Case, cases_param, run_case
+from tests.hostile.harness import Case, cases_param, run_case, two_findings_runs
 
 
 def _copy_sample(tmp: Path, env: Mapping[str, Path]) -> dict[str, Path]:
@@ -36,14 +36,6 @@ def _thermal_tiff(tmp: Path, env: Mapping[str, Path]) -> dict[str, Path]:
     return {"x": tmp / "x.tif"}
 
 
-def _findings(tmp: Path, env: Mapping[str, Path]) -> dict[str, Path]:
-    doc = '{"format": "anomap-findings", "version": 1, "findings": []}\n'
-    for name in ("run1", "run2"):
-        (tmp / name).mkdir()
-        (tmp / name / "findings.json").write_text(doc)
-    return {"run1": tmp / "run1", "f": tmp / "run2" / "findings.json"}
-
-
 CASES = [
     # family 3: outputs onto inputs
     Case(
@@ -67,7 +59,7 @@ CASES = [
     Case(
         "repeat-out-is-a-findings-input",
         ("repeat", "{run1}", "{f}", "--out", "{f}"),
-        prepare=_findings,
+        prepare=two_findings_runs,
         message="is an input",
     ),
     Case(

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from anomap.jobs.map import run_mapping
 from anomap.mapping.config import MapConfig, MapJobConfig
-from anomap.mapping.run import run_mapping
 
 LOOP_M = 25.0
 

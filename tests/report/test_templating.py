@@ -11,7 +11,7 @@ from pathlib import Path
 import jinja2
 import pytest
 
-from anomap.change.history import site_history, write_history
+from anomap.jobs.history import site_history, write_history
 from anomap.report.html import ReportImage, ReportInput, render_html
 from anomap.report.templating import environment, render
 

@@ -112,7 +112,7 @@ def _digest(folder: Path) -> dict[str, str]:
 def test_recording_reads_with_anomap_info_and_rosbags(scene: str, runs: Any) -> None:
     from rosbags.highlevel import AnyReader
 
-    from anomap.info import RecordingReport, describe_path
+    from anomap.jobs.info import RecordingReport, describe_path
 
     result = runs(scene)
     insp = result.inspections[0]

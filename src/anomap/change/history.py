@@ -3,7 +3,7 @@
 Each ``anomap inspect`` output folder says when its recording was made (``inspection.json``)
 and, when it was compared with baselines, how much each object differs from them
 (``changes.json``: the percentile distance D of STF-Inspector Eq. 8, the relative ΔT of Fig. 9, the
-model's probability). :func:`site_history` orders the inspections by recording start and
+model's probability). :func:`build_history` orders the inspections by recording start and
 follows every object through them, which is the history-aware view the seed argues for
 (Sec. 4: faults develop; one comparison is a snapshot):
 
@@ -12,13 +12,15 @@ follows every object through them, which is the history-aware view the seed argu
 - the other findings (thermal/acoustic alarms, measured defects) by position: a finding joins
   the track whose last centre is within ``tolerance_m`` (:func:`match_by_position`).
 
-    history = site_history([out1, out2, out3])
-    write_history(history, json_path=Path("history.json"), html_path=Path("history.html"))
+Reading the folders and writing history.json / history.html is the job's
+(:mod:`anomap.jobs.history`); this module holds the records and kernels.
+
+    history = build_history([inspection1, inspection2, inspection3], tolerance_m=0.25)
+    history_json(history); history_html(history)
 """
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -29,9 +31,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from anomap.core.findings import finding_kind, finding_object_id
-from anomap.errors import InputError
-from anomap.inputs import first_repeat
-from anomap.io.jsonfile import json_text
 
 FloatArray = NDArray[np.float64]
 
@@ -99,44 +98,6 @@ class History:
     tolerance_m: float
 
 
-# --- reading ------------------------------------------------------------------------------------
-
-
-def _read_json(path: Path, what: str) -> Any:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError) as err:
-        msg = f"{path} is not a readable {what} ({err}); re-run that inspection"
-        raise InputError(msg) from err
-
-
-def load_inspection(out_dir: Path | str) -> Inspection:
-    """An ``anomap inspect`` output folder (its inspection.json, findings.json and, when
-    present, changes.json). Raises InputError naming what is missing."""
-    from anomap.io.manifest import read_manifest
-
-    folder = Path(out_dir)
-    manifest = read_manifest(folder, option="")
-    findings_path = folder / "findings.json"
-    if not findings_path.is_file():
-        msg = f"{folder} has no findings.json; give complete `anomap inspect` output folders"
-        raise InputError(msg)
-    findings = _read_json(findings_path, "findings.json").get("findings", [])
-    changes_path = folder / "changes.json"
-    objects: list[dict[str, Any]] = []
-    if changes_path.is_file():
-        objects = list(_read_json(changes_path, "changes.json").get("objects", []))
-    return Inspection(
-        out_dir=folder,
-        start_ns=int(manifest.get("recording_start_ns", 0)),
-        ran_utc=str(manifest.get("ran_utc", "")),
-        recording=str(manifest["recording"]),
-        findings=tuple(findings),
-        objects=tuple(objects),
-        compared=changes_path.is_file(),
-    )
-
-
 # --- kernels ------------------------------------------------------------------------------------
 
 
@@ -179,22 +140,10 @@ def _f(v: Any) -> float:
 # --- orchestration ------------------------------------------------------------------------------
 
 
-def site_history(out_dirs: Sequence[Path | str], *, tolerance_m: float = 0.25) -> History:
-    """The history of the inspections ``out_dirs`` (module docstring), ordered by recording
-    start. tolerance_m: how far a map finding may lie from its place's last position."""
-    if not out_dirs:
-        msg = "history needs at least one `anomap inspect` output folder"
-        raise InputError(msg)
-    repeat = first_repeat(out_dirs)
-    if repeat is not None:
-        # it would show as two inspections at the same time, every trend with a flat step
-        i, j = repeat
-        msg = (
-            f"{out_dirs[j]} is given twice (inspections {i + 1} and {j + 1}, the same folder); "
-            "give each inspection once"
-        )
-        raise InputError(msg)
-    insp = sorted((load_inspection(d) for d in out_dirs), key=lambda i: (i.start_ns, i.ran_utc))
+def build_history(inspections: Sequence[Inspection], *, tolerance_m: float = 0.25) -> History:
+    """The history of ``inspections`` (module docstring), ordered by recording start.
+    tolerance_m: how far a map finding may lie from its place's last position."""
+    insp = sorted(inspections, key=lambda i: (i.start_ns, i.ran_utc))
     n = len(insp)
     # objects of capture recordings, by id
     by_id: dict[int, list[TrendPoint | None]] = {}
@@ -450,20 +399,14 @@ def history_html(history: History, *, all_tracks: bool = False) -> str:
     )
 
 
-def write_history(
-    history: History,
-    *,
-    json_path: Path | None = None,
-    html_path: Path | None = None,
-    all_tracks: bool = False,
-) -> list[Path]:
-    """Write history.json and/or history.html atomically; returns what was written."""
-    from anomap.io.atomic import atomic_write_text
+#: Moved to anomap.jobs.history (they read and write files); these names go next release.
+_MOVED = ("load_inspection", "site_history", "write_history")
 
-    written = []
-    if json_path is not None:
-        text = json_text(history_json(history), indent=1)
-        written.append(atomic_write_text(json_path, text))
-    if html_path is not None:
-        written.append(atomic_write_text(html_path, history_html(history, all_tracks=all_tracks)))
-    return written
+
+def __getattr__(name: str) -> Any:
+    if name in _MOVED:
+        from anomap.jobs import history as job
+
+        return getattr(job, name)
+    msg = f"module {__name__!r} has no attribute {name!r}"
+    raise AttributeError(msg)

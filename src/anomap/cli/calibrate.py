@@ -47,16 +47,9 @@ def calibrate_thermal_offset(
 ) -> None:
     """Estimate the thermal–colour pixel offset C (STF-Inspector Eq. 1–3) from a heated target
     seen by both cameras, and write it to OUT."""
-    from anomap.change.calibrate import calibrate_thermal_offset as calibrate
-    from anomap.change.calibrate import write_offset_yaml
     from anomap.errors import InputError
+    from anomap.jobs.calibrate import run_calibrate
 
-    if fit not in ("offset", "baseline_and_offset"):
-        msg = f"--fit must be offset or baseline_and_offset, got {fit!r}"
-        raise InputError(msg)
-    if polarity not in ("dark", "bright"):
-        msg = f"--polarity must be dark or bright, got {polarity!r}"
-        raise InputError(msg)
     guard_output(out, inputs=[recording, rig], folder=False, what="offset file")
     L = None
     if baseline is not None:
@@ -69,22 +62,20 @@ def calibrate_thermal_offset(
             msg = f"--baseline must be two numbers in m, e.g. 0.06,0, got {baseline!r}"
             raise InputError(msg)
     with progress_bar("reading the target captures") as progress:
-        result = calibrate(
+        result = run_calibrate(
             recording,
             rig,
+            out,
             color_sensor=color,
             thermal_sensor=thermal,
             depth_sensor=None if distance is not None else depth,
             distance_m=distance,
             baseline_m=L,
-            fit=fit,  # type: ignore[arg-type]
-            color_polarity=polarity,  # type: ignore[arg-type]
+            fit=fit,
+            color_polarity=polarity,
             progress=progress,
         )
-    write_offset_yaml(out, result)
-    for line in result.lines():
-        typer.echo(line)
-    typer.echo(f"  {out}")
+    typer.echo(result.text(), nl=False)
 
 
 app.command("thermal-offset")(calibrate_thermal_offset)

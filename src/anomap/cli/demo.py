@@ -34,7 +34,7 @@ def demo(
     """Simulate the machine room (a quadruped with LiDAR, thermal and acoustic cameras), then
     run ``anomap inspect`` on the recording and print where its report.html is."""
     from anomap.cli.common import StageProgress
-    from anomap.demo import run_demo
+    from anomap.jobs.demo import run_demo
 
     guard_output(out, inputs=[], folder=True)
     stages = StageProgress()

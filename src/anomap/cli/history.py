@@ -34,33 +34,13 @@ def history(
     """Order the inspections by recording start, follow each object (by id) and each map
     finding (by position) through them, and print each one's trend: D (mm), ΔT (°C) and the
     change model's probability per inspection."""
-    from rich.console import Console
-    from rich.markup import escape
-    from rich.table import Table
+    import sys
 
-    from anomap.change.history import history_rows, site_history, write_history
-    from anomap.errors import InputError
+    from anomap.jobs.history import history_paths, run_history
 
-    if tolerance_m <= 0:
-        msg = f"--tolerance-m must be > 0 metres, got {tolerance_m}"
-        raise InputError(msg)
     if out is not None:
-        html_out = out if out.suffix == ".html" else out / "history.html"
+        html_out, json_out = history_paths(out)
         guard_output(html_out, inputs=inspections, folder=False, what="history page")
-        guard_output(html_out.with_suffix(".json"), inputs=inspections, folder=False)
-    result = site_history(inspections, tolerance_m=tolerance_m)
-    table = Table(title=f"site history: {len(result.inspections)} inspections")
-    table.add_column("object")
-    table.add_column("measure")
-    for k, ins in enumerate(result.inspections):
-        table.add_column(f"{k + 1} {ins.out_dir.name}")
-    for row in history_rows(result, all_tracks=all_objects):
-        table.add_row(*(escape(c) for c in row))
-    Console(width=200).print(table)
-    if out is not None:
-        html_path = out if out.suffix == ".html" else out / "history.html"
-        json_path = html_path.with_suffix(".json")
-        for path in write_history(
-            result, json_path=json_path, html_path=html_path, all_tracks=all_objects
-        ):
-            typer.echo(f"wrote {path}")
+        guard_output(json_out, inputs=inspections, folder=False)
+    result = run_history(inspections, out=out, tolerance_m=tolerance_m, all_tracks=all_objects)
+    sys.stdout.write(result.text())

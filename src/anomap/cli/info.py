@@ -29,7 +29,7 @@ def info(
     """List every topic with its type, count, rate and sensor-time range; with --rig, which
     sensors were found, their intrinsics and extrinsics, and what is missing."""
     from anomap.errors import RigError
-    from anomap.info import describe_path
+    from anomap.jobs.info import describe_path
 
     with progress_bar("scanning") as progress:
         report = describe_path(recording, rig_path=rig, progress=progress)

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from anomap.cli.common import RecordingArg, RigOpt, StageProgress, guard_output, read_settings
+from anomap.jobs.inspect import InspectConfig, run_inspection
 
 
 def inspect(
@@ -76,44 +77,20 @@ def inspect(
     """Inspect RECORDING: map it, project the thermal and acoustic images onto the map, raise
     alarms, tell reflections from sources, measure the defects of --masks/--model/--detect,
     compare with --baseline inspections, and write the findings and report.html."""
-    from anomap.config.loading import load_model
-    from anomap.errors import InputError
-    from anomap.pipeline import InspectConfig, run_inspection
-
     inputs = [recording, rig, config, masks, model, change_model, *(baseline or [])]
     guard_output(out, inputs=inputs, folder=True)
     data, source = read_settings(config, what="inspection", default_source="anomap inspect")
-    chosen = [(k, v) for k, v in (("masks", masks), ("model", model), ("detect", detect)) if v]
-    if len(chosen) > 1:
-        msg = f"give one of --masks, --model, --detect (got {', '.join(k for k, _ in chosen)})"
-        raise InputError(msg)
-    if chosen or defect_camera is not None or classes is not None:
-        defects = dict(data.get("defects") or {})
-        if masks is not None:
-            defects.update(detector="masks", masks_path=str(masks))
-        if model is not None:
-            defects.update(detector="model", model_path=str(model))
-        if detect is not None:
-            if detect not in ("cracks", "spalls"):
-                msg = f"--detect {detect!r}: use cracks or spalls"
-                raise InputError(msg)
-            defects["detector"] = detect
-        if defect_camera is not None:
-            defects["camera"] = defect_camera
-        if classes is not None:
-            defects["class_names"] = [c.strip() for c in classes.split(",") if c.strip()]
-        data["defects"] = defects
-    if baseline or change_model is not None:
-        change = dict(data.get("change") or {})
-        if baseline:
-            change["baselines"] = [str(b) for b in baseline]
-        if change_model is not None:
-            if not baseline and not change.get("baselines"):
-                msg = "--change-model needs at least one --baseline PREVIOUS_OUT"
-                raise InputError(msg)
-            change["model_path"] = str(change_model)
-        data["change"] = change
-    job = load_model(InspectConfig, data, source=source, error=InputError)
+    job = InspectConfig.from_options(
+        data,
+        source=source,
+        masks=masks,
+        model=model,
+        detect=detect,
+        classes=classes,
+        defect_camera=defect_camera,
+        baseline=baseline,
+        change_model=change_model,
+    )
     stages = StageProgress()
     try:
         result = run_inspection(recording, rig, out, config=job, progress=stages)

@@ -54,7 +54,7 @@ def keyframes(
     masks back with `anomap inspect --masks OUT_MASKS`."""
     from anomap.config.loading import load_model
     from anomap.errors import InputError
-    from anomap.keyframes_export import export_keyframes
+    from anomap.jobs.keyframes import export_keyframes
     from anomap.labeling.config import KeyframeConfig
 
     guard_output(out, inputs=[recording, rig, trajectory], folder=True)

@@ -14,9 +14,8 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from anomap.config.rig import Rig
+from anomap.io.frame_check import DroppedFrames
 from anomap.io.jsonfile import write_json
 
 #: The inspection manifest's file name and schema.
@@ -29,14 +28,18 @@ def write_manifest(
     recording_path: Path | str,
     rig: Rig | Path | str,
     rig_model: Rig,
-    mapped: Any,
-    fused: Any,
     *,
-    dropped_frames: Any = None,
+    start_ns: int,
+    end_ns: int,
+    duration_s: float,
+    findings: int,
+    dropped_frames: DroppedFrames | None = None,
 ) -> None:
     """``inspection.json`` and a copy of the rig (``rig.yaml``): the folder says what it is an
-    inspection of, so that a later inspection can compare itself with it. dropped_frames: the
-    run's :class:`anomap.io.frame_check.DroppedFrames`, if any."""
+    inspection of, so that a later inspection can compare itself with it. start_ns, end_ns:
+    the recording's first and last pose stamps (0 when none); duration_s: the recording's
+    duration; findings: how many the inspection found; dropped_frames: the run's unusable
+    images, if any."""
     import datetime as dt
 
     from anomap import __version__
@@ -52,20 +55,17 @@ def write_manifest(
     else:
         rig_path = str(Path(rig).resolve())
         shutil.copyfile(rig, staging / "rig.yaml")
-    stamps = np.asarray(mapped.trajectory.stamps_ns, dtype=np.int64)
-    start_ns = int(stamps[0]) if stamps.size else 0
-    end_ns = int(stamps[-1]) if stamps.size else 0
     manifest = {
         "schema_version": MANIFEST_SCHEMA_VERSION,
         "recording": str(Path(recording_path).resolve()),
         "rig": rig_path,
         "rig_copy": "rig.yaml",
-        "recording_start_ns": start_ns,
-        "recording_end_ns": end_ns,
-        "recording_duration_s": float(mapped.recording_duration_s),
+        "recording_start_ns": int(start_ns),
+        "recording_end_ns": int(end_ns),
+        "recording_duration_s": float(duration_s),
         "anomap_version": __version__,
         "ran_utc": dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        "findings": len(fused.findings),
+        "findings": int(findings),
         "dropped_frames": dropped_frames.to_json() if dropped_frames is not None else [],
     }
     write_json(staging / MANIFEST_FILE, manifest)

@@ -1,7 +1,7 @@
 """Settings of the mapping stage (``anomap map``): one model per step, in :class:`MapJobConfig`.
 
 Defaults come from the references or from the site's scale; each field's docstring says which.
-``None`` means "derive it from the data": :func:`anomap.mapping.run.run_mapping` fills it in
+``None`` means "derive it from the data": :func:`anomap.jobs.map.run_mapping` fills it in
 after the first scan and writes the result to ``config.resolved.yaml``, so a rerun with that
 file is the same run.
 

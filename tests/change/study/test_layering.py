@@ -1,7 +1,7 @@
 """The rooms' rule for the simulator: only the study (and the sim/demo commands) import it.
 
 docs/architecture.md: ``anomap.sim`` is imported by ``sim/`` itself, ``change/study/`` (the
-STF-Inspector protocol reproduction), ``demo.py`` and the CLI's ``sim`` and ``demo`` commands;
+STF-Inspector protocol reproduction), ``jobs/demo.py`` and the CLI's ``sim`` and ``demo`` commands;
 the product (inspect, map, labeling, change, io, ...) reads what the simulator wrote through io.
 Every import counts, at module level or inside a function.
 """
@@ -17,7 +17,7 @@ import anomap
 SRC = Path(anomap.__file__).parent
 
 #: Modules (paths relative to src/anomap) and packages (ending in "/") that may import anomap.sim.
-SIM_ALLOWED = ("sim/", "change/study/", "demo.py", "cli/sim.py", "cli/demo.py")
+SIM_ALLOWED = ("sim/", "change/study/", "jobs/demo.py", "cli/sim.py", "cli/demo.py")
 
 #: ... and anomap.change.study: the study itself, the CLI's ``anomap change`` commands, and the
 #: one-release shims at the old paths.

@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 from tests.cli.helpers import assert_one_line_error, run
 
-from anomap.pipeline import InspectConfig, InspectionResult, run_inspection
+from anomap.jobs.inspect import InspectConfig, InspectionResult, run_inspection
 
 #: Half resolution (320 x 240 depth: members of the plenum dense enough to judge), eight
 #: angles at one stop, short dwell and fast turns: ~15 s of recording per inspection. Seed 3

@@ -11,7 +11,7 @@ import pytest
 
 from anomap.config.loading import save_yaml
 from anomap.core.camera import PinholeCamera
-from anomap.info import RecordingReport, describe_path
+from anomap.jobs.info import RecordingReport, describe_path
 from anomap.sim.sample import EXTRINSICS, SAMPLE_RIG, expected_counts, write_sample_recording
 
 FRAME_OF_SENSOR = {

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from anomap.pipeline import InspectionResult, run_inspection
+from anomap.jobs.inspect import InspectionResult, run_inspection
 
 #: The whole route (~40 s at 0.4 m/s) at half image resolution: every asset is seen.
 DURATION_S = 40.0

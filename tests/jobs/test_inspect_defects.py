@@ -63,7 +63,7 @@ def _paint_masks(sim: Path, out: Path) -> int:
 
 @pytest.fixture(scope="module")
 def inspected(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
-    from anomap.pipeline import DefectsConfig, InspectConfig, run_inspection
+    from anomap.jobs.inspect import DefectsConfig, InspectConfig, run_inspection
     from anomap.sim.simulate import SimConfig, simulate
 
     root = tmp_path_factory.mktemp("defects")
