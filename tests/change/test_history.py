@@ -1,11 +1,12 @@
 """A site's history, the kernels: findings matched by position, sparklines (the job that reads
-inspect outputs: tests/jobs/test_history.py)."""
+inspect outputs and renders the sparklines' SVG: tests/jobs/test_history.py)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from anomap.change.history import match_by_position, sparkline_svg
+from anomap.change.history import match_by_position
+from anomap.jobs.history import sparkline_svg
 
 
 def test_match_by_position_follows_places_and_starts_new_ones() -> None:

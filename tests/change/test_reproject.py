@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from anomap.change.config import FeatureConfig
 from anomap.change.reproject import (
     ViewGrid,
     _fill_depth,
@@ -138,7 +139,7 @@ def test_a_thermal_edge_registered_a_pixel_or_two_off_is_no_cold_patch() -> None
     bases = [[_wall(shift_x_m=s, warm_from_x_m=0.3, seed=i)] for i, s in enumerate((0.02, 0.0))]
     test = [_wall(warm_from_x_m=0.315, seed=9)]
     T = [np.eye(4)] * 2
-    assert view_changes(test, bases, T, shift_px=0).cold_patch_c < -1.0
+    assert view_changes(test, bases, T, FeatureConfig(view_shift_px=0)).cold_patch_c < -1.0
     assert view_changes(test, bases, T).cold_patch_c > -0.15
     # a real cold patch next to the same edge is still measured
     wet = [_wall(warm_from_x_m=0.315, patch_c=-1.5, seed=9)]

@@ -79,7 +79,7 @@ def test_intrinsics_file_is_relative_to_the_rig(tmp_path: Path) -> None:
 
 
 def test_round_trip_through_yaml(tmp_path: Path) -> None:
-    from anomap.config.loading import save_yaml
+    from anomap.io.yamlfile import save_yaml
 
     rig = load_rig(write(tmp_path, ISSUE_RIG))
     again = load_rig(save_yaml(tmp_path / "again.yaml", rig.to_yaml_dict()))

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from anomap.config.loading import save_yaml
 from anomap.core.camera import PinholeCamera
+from anomap.io.yamlfile import save_yaml
 from anomap.jobs.info import RecordingReport, describe_path
 from anomap.sim.sample import EXTRINSICS, SAMPLE_RIG, expected_counts, write_sample_recording
 

@@ -13,12 +13,12 @@ keeps every compared object for ``anomap history``.
 
 from __future__ import annotations
 
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, NamedTuple
 
 import numpy as np
+from numpy.typing import NDArray
 from pydantic import Field
 
 from anomap.change.config import ChangeConfig
@@ -82,37 +82,53 @@ class ChangeInspectConfig(StageModel):
     map voxels)."""
 
 
+class ChangeView(NamedTuple):
+    """One capture of a change finding's object: ``when`` "before" (a baseline's) or "after"
+    (this inspection's), the capture's stamp (ns), its (H, W) float values (°C or depth m) and
+    the (H, W) bool outline of the object."""
+
+    when: str
+    stamp_ns: int
+    values: NDArray[Any]
+    outline: NDArray[np.bool_]
+
+
+@dataclass(frozen=True)
+class ChangeViews:
+    """The before/after captures of a change finding (the report's thumbnails of it:
+    anomap.report.thumbnails.before_after_thumbnails): thermal for a leak, depth otherwise."""
+
+    modality: Literal["thermal", "depth"]
+    views: tuple[ChangeView, ...]
+
+
 @dataclass
 class ChangeOutcome:
     """The change step's results beside the findings: per-object records (changes.json),
-    report thumbnails per finding id, report sections, one-line notes for the CLI."""
+    the before/after captures per finding id, report sections, one-line notes for the CLI."""
 
     objects: list[dict[str, Any]] = field(default_factory=list)
-    thumbnails: dict[int, list[Any]] = field(default_factory=dict)
+    views: dict[int, ChangeViews] = field(default_factory=dict)
     sections: list[tuple[str, list[tuple[str, str]]]] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     site_map: dict[str, Any] | None = None
 
 
-def _inspection_folder(
-    link_dir: Path, recording: Path, rig_file: Path | None, rig: Rig | None
-) -> Path:
-    """An inspection folder (``recording``, ``rig.yaml``, ``truth/``) as change.capture reads
-    it, made of links: the recording and its truth stay where they are."""
-    from anomap.config.loading import save_yaml
+@dataclass(frozen=True)
+class _Inspection:
+    """One inspection as the change step reads it (change.capture.read_captures): its
+    recording, the rig it is read with, and the simulator's ``truth/`` beside the recording
+    (None where there is none)."""
 
-    link_dir.mkdir(parents=True)
+    recording: Path
+    rig: Rig
+    truth: Path | None
+
+
+def _inspection(recording: Path, rig: Rig) -> _Inspection:
     rec = recording.resolve()
-    name = "recording" + (rec.suffix if rec.is_file() and rec.suffix in (".bag", ".mcap") else "")
-    (link_dir / name).symlink_to(rec)
-    if rig_file is not None:
-        shutil.copyfile(rig_file, link_dir / "rig.yaml")
-    elif rig is not None:
-        save_yaml(link_dir / "rig.yaml", rig.to_yaml_dict())
     truth = rec.parent / "truth"
-    if truth.is_dir():
-        (link_dir / "truth").symlink_to(truth)
-    return link_dir
+    return _Inspection(rec, rig, truth if truth.is_dir() else None)
 
 
 def baseline_sources(
@@ -171,11 +187,10 @@ def compare_with_baselines(
     if not baselines:
         return fused, None
     outcome = ChangeOutcome()
-    links = staging / "change_input"
-    test_dir = _inspection_folder(links / "test", Path(recording_path), None, rig)
+    test = _inspection(Path(recording_path), rig)
     findings: list[Any] = []
-    if _is_capture_recording(test_dir):
-        findings = _object_changes(test_dir, baselines, links, cloud, fused, cc, outcome)
+    if _is_capture_recording(test):
+        findings = _object_changes(test, baselines, cloud, fused, cc, outcome)
     else:
         outcome.notes.append("object change: not a capture recording (RGB-D + thermal stops)")
     if cc.site_map:
@@ -186,30 +201,29 @@ def compare_with_baselines(
     return fused.extended(findings), outcome
 
 
-def _is_capture_recording(folder: Path) -> bool:
+def _is_capture_recording(inspection: _Inspection) -> bool:
     """Whether change.capture can read the recording: a depth and a thermal camera."""
-    from anomap.config.loading import load_rig
     from anomap.io.recording import open_recording
     from anomap.io.rig_resolution import resolve_rig
 
-    rig = load_rig(folder / "rig.yaml")
-    kinds = {s.kind for s in rig.sensors.values()}
+    kinds = {s.kind for s in inspection.rig.sensors.values()}
     if not {"depth", "thermal"} <= kinds:
         return False
-    rec = next(p for p in folder.iterdir() if p.name.startswith("recording"))
-    with open_recording(rec) as recording:
-        res = resolve_rig(recording, rig)
+    with open_recording(inspection.recording) as recording:
+        res = resolve_rig(recording, inspection.rig)
     found = {s.kind for s in res.sensors if s.found and s.count > 0}
     return {"depth", "thermal"} <= found
 
 
-def _prepare(folder: Path, cfg: ChangeConfig, name: str) -> Any:
-    from anomap.change.capture import load_captures
+def _prepare(inspection: _Inspection, cfg: ChangeConfig, name: str) -> Any:
+    from anomap.change.capture import read_captures
     from anomap.change.extract import prepare_inspection
 
     masks = "truth" if cfg.segmenter.source == "imported" else "none"
-    captures = load_captures(
-        folder,
+    captures = read_captures(
+        inspection.recording,
+        inspection.rig,
+        truth=inspection.truth,
         config=cfg.capture_settings,
         masks=masks,  # type: ignore[arg-type]
         global_alignment=cfg.association.global_alignment,
@@ -217,23 +231,22 @@ def _prepare(folder: Path, cfg: ChangeConfig, name: str) -> Any:
     return prepare_inspection(captures, cfg, name=name)
 
 
-def _detection_config(folders: list[Path], cc: ChangeInspectConfig) -> ChangeConfig:
+def _detection_config(inspections: list[_Inspection], cc: ChangeInspectConfig) -> ChangeConfig:
     """The change settings with the segmenter the masks allow: imported truth masks only
     where every inspection has them (ids then agree across inspections)."""
     if cc.detection.segmenter.source == "onnx":
         return cc.detection  # the user's model segments every inspection alike
-    truth = all((f / "truth").is_dir() for f in folders)
+    truth = all(i.truth is not None for i in inspections)
     use_truth = cc.masks == "truth" or (cc.masks == "auto" and truth)
     source = "imported" if use_truth else "geometric"
     seg = cc.detection.segmenter.model_copy(update={"source": source})
     return cc.detection.model_copy(update={"segmenter": seg})
 
 
-def _object_names(folder: Path) -> dict[int, str]:
+def _object_names(truth: Path | None) -> dict[int, str]:
     import json
 
-    path = folder / "truth" / "objects.json"
-    if not path.is_file():
+    if truth is None or not (path := truth / "objects.json").is_file():
         return {}
     try:
         return {int(o["instance_id"]): str(o.get("name", "")) for o in json.loads(path.read_text())}
@@ -260,9 +273,8 @@ def _mean(values: list[float]) -> float:
 
 
 def _object_changes(
-    test_dir: Path,
+    test_inspection: _Inspection,
     baselines: list[tuple[Path, dict[str, Any]]],
-    links: Path,
     cloud: Any,
     fused: Any,
     cc: ChangeInspectConfig,
@@ -275,17 +287,17 @@ def _object_changes(
     from anomap.change.extract import sample_features
     from anomap.change.features import density_corrected, subsample
     from anomap.change.model import decide, load_model
+    from anomap.config.loading import load_rig
 
-    folders = [
-        _inspection_folder(links / f"baseline_{k}", Path(m["recording"]), out_b / "rig.yaml", None)
-        for k, (out_b, m) in enumerate(baselines)
+    inspections = [
+        _inspection(Path(m["recording"]), load_rig(out_b / "rig.yaml")) for out_b, m in baselines
     ]
-    cfg = _detection_config([test_dir, *folders], cc)
-    test = _prepare(test_dir, cfg, "test")
-    base = [_prepare(f, cfg, str(b)) for f, (b, _) in zip(folders, baselines, strict=True)]
+    cfg = _detection_config([test_inspection, *inspections], cc)
+    test = _prepare(test_inspection, cfg, "test")
+    base = [_prepare(i, cfg, str(b)) for i, (b, _) in zip(inspections, baselines, strict=True)]
     sf = sample_features(test, base, cfg, keep_objects=True)
     fv = sf.features
-    names = _object_names(test_dir)
+    names = _object_names(test_inspection.truth)
     # per object, over the baselines (Eq. 5 averages over baselines)
     per: dict[int, dict[str, Any]] = {}
     for c in sf.objects:
@@ -416,7 +428,7 @@ def _object_changes(
             first_id + k, j, kind, confident, rows[j], test, cloud, cc, model_p, len(base)
         )
         findings.append(f)
-        outcome.thumbnails[f.id] = _change_thumbnails(test, base, j, kind, rows[j])
+        outcome.views[f.id] = _change_views(test, base, j, kind)
     fault_words = {"fault": "fault", "normal": "no fault", "undecidable": "undecidable"}
     rows_out = [
         ("baselines", ", ".join(str(b) for b, _ in baselines)),
@@ -528,15 +540,9 @@ def _best_capture(captures: list[Any], object_id: int) -> Any:
     return best
 
 
-def _change_thumbnails(
-    test: Any, base: list[Any], object_id: int, kind: str, row: dict[str, Any]
-) -> list[Any]:
+def _change_views(test: Any, base: list[Any], object_id: int, kind: str) -> ChangeViews:
     """Before (the first baseline's capture that saw the object most) and after (the test's),
-    thermal for a leak, depth otherwise, the object outlined."""
-    from anomap.report import ReportImage
-    from anomap.report.render import encode_png
-    from anomap.report.thumbnails import mask_thumbnail
-
+    thermal for a leak, depth otherwise, with the object's outline."""
     thermal = kind == "leakage"
     after = _best_capture(test.captures, object_id)
     before = _best_capture(base[0].captures, object_id) if base else None
@@ -548,31 +554,18 @@ def _change_thumbnails(
         same = base[0].captures[k] if k < len(base[0].captures) else None
         if same is not None and same.shape == after.shape:
             before, outline_from_after = same, True
-    shots = [
-        (when, c, np.asarray(c.thermal_c if thermal else c.depth_m))
+    views = tuple(
+        ChangeView(
+            when,
+            c.stamp_ns,
+            np.asarray(c.thermal_c if thermal else c.depth_m),
+            np.asarray((after if when == "before" and outline_from_after else c).instance_mask)
+            == object_id,
+        )
         for when, c in (("before", before), ("after", after))
         if c is not None
-    ]
-    finite = np.concatenate([v[np.isfinite(v)].astype(np.float64) for _, _, v in shots] or [[]])
-    if finite.size == 0:
-        return []
-    # one colour range for both, so that before and after compare
-    lo, hi = float(np.percentile(finite, 2)), float(np.percentile(finite, 98))
-    unit = "C" if thermal else "m"
-    out = []
-    for when, c, values in shots:
-        outline = after if (when == "before" and outline_from_after) else c
-        img = mask_thumbnail(
-            values,
-            outline.instance_mask == object_id,
-            value_range=(lo, max(hi, lo + 1e-3)),
-            modality="thermal" if thermal else "depth",
-            label=f"{when}: {lo:.1f}-{hi:.1f} {unit}",
-        )
-        source = "baseline" if when == "before" else "this inspection"
-        caption = f"{when} ({source}), capture {c.stamp_ns}"
-        out.append(ReportImage(encode_png(img), caption))
-    return out
+    )
+    return ChangeViews("thermal" if thermal else "depth", views)
 
 
 def _write_changes(

@@ -22,7 +22,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,6 +30,9 @@ from numpy.typing import NDArray
 from anomap.change.config import CaptureConfig
 from anomap.core.camera import CameraModel
 from anomap.errors import CalibrationError, InputError, MappingError
+
+if TYPE_CHECKING:
+    from anomap.config.rig import Rig
 
 FloatArray = NDArray[np.float64]
 MaskSource = Literal["none", "truth"]
@@ -275,6 +278,34 @@ def load_captures(
     used.
     """
     from anomap.config.loading import load_rig
+
+    recording_path, rig_path, truth = resolve_inspection(inspection)
+    if masks == "truth" and truth is None:
+        msg = f"{inspection} has no truth/ folder; masks='truth' needs a simulated inspection"
+        raise InputError(msg)
+    return read_captures(
+        recording_path,
+        load_rig(rig_path),
+        truth=truth,
+        config=config,
+        masks=masks,
+        global_alignment=global_alignment,
+    )
+
+
+def read_captures(
+    recording_path: Path | str,
+    rig: Rig,
+    *,
+    truth: Path | None = None,
+    config: CaptureConfig | None = None,
+    masks: MaskSource = "none",
+    global_alignment: str = "icp_from_poses",
+) -> list[Capture]:
+    """The captures of one recording read with ``rig``, in time order: what
+    :func:`load_captures` reads from an inspection folder, given its parts directly (``anomap
+    inspect --baseline`` has the recording and the rig at hand). truth: the simulator's
+    ``truth/`` folder (masks ``truth`` needs it); the rest as for :func:`load_captures`."""
     from anomap.core.records import ImageRecord, ScalarRecord, TransformRecord
     from anomap.core.trajectory import interpolate_poses
     from anomap.io.recording import open_recording
@@ -284,11 +315,9 @@ def load_captures(
     from anomap.mapping.rgbd_odometry import depth_to_meters
 
     cfg = config or CaptureConfig()
-    recording_path, rig_path, truth = resolve_inspection(inspection)
     if masks == "truth" and truth is None:
-        msg = f"{inspection} has no truth/ folder; masks='truth' needs a simulated inspection"
+        msg = f"{recording_path} has no truth/ folder; masks='truth' needs a simulated inspection"
         raise InputError(msg)
-    rig = load_rig(rig_path)
     with open_recording(recording_path) as recording:
         resolution = resolve_rig(recording, rig)
         depth_s = _sensor_of_kind(resolution, "depth", required=True)

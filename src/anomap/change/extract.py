@@ -595,20 +595,11 @@ def _view_features(
     fc = cfg.features
     if not (fc.view_change and test.views and any(b.views for b in baselines)):
         return None, 0.0
-    opts: dict[str, Any] = {
-        "depth_tolerance_m": fc.view_depth_tolerance_m,
-        "depth_tolerance_rel": fc.view_depth_tolerance_rel,
-        "patch_m": fc.view_patch_m,
-        "passive_range_c": fc.view_passive_range_c,
-        "patch_min_pixels": fc.view_patch_min_pixels,
-        "pixel_clip_c": fc.view_pixel_clip_c,
-        "same_ids": same_ids,
-        "shift_px": fc.view_shift_px,
-        "edge_contrast_c": fc.view_edge_contrast_c,
-    }
     n = len(baselines)
     A = [np.asarray(a.T_base_test, dtype=np.float64) for a in alignments]
-    vc = view_changes(test.views, [b.views for b in baselines], [_inv(a) for a in A], **opts)
+    vc = view_changes(
+        test.views, [b.views for b in baselines], [_inv(a) for a in A], fc, same_ids=same_ids
+    )
     floors = []
     if n >= 3:
         # each baseline against the others: the history's own cold patches (cached)
@@ -620,7 +611,8 @@ def _view_features(
                     bk.views,
                     [baselines[j].views for j in others],
                     [A[k] @ _inv(A[j]) for j in others],
-                    **opts,
+                    fc,
+                    same_ids=same_ids,
                 )
             floors.append(bk.view_floor_cache[key])
     object_floor = history_floor([f.object_cold_patch_c for f in floors])

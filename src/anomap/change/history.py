@@ -12,11 +12,11 @@ follows every object through them, which is the history-aware view the seed argu
 - the other findings (thermal/acoustic alarms, measured defects) by position: a finding joins
   the track whose last centre is within ``tolerance_m`` (:func:`match_by_position`).
 
-Reading the folders and writing history.json / history.html is the job's
-(:mod:`anomap.jobs.history`); this module holds the records and kernels.
+Reading the folders, rendering history.html and writing history.json / history.html is the
+job's (:mod:`anomap.jobs.history`); this module holds the records, kernels and the page's data.
 
     history = build_history([inspection1, inspection2, inspection3], tolerance_m=0.25)
-    history_json(history); history_html(history)
+    history_json(history); history_page(history)
 """
 
 from __future__ import annotations
@@ -317,15 +317,6 @@ def sparkline(values: Sequence[float], *, width: int = 120, height: int = 28) ->
     return Sparkline(width, height, [" ".join(r) for r in parts], dots)
 
 
-def sparkline_svg(values: Sequence[float], *, width: int = 120, height: int = 28) -> str:
-    """An inline SVG polyline of ``values`` (NaN: a gap), scaled to its own range; "" when no
-    value is finite."""
-    from anomap.report.templating import render
-
-    spark = sparkline(values, width=width, height=height)
-    return "" if spark is None else render("partials/sparkline.svg.j2", spark=spark).rstrip("\n")
-
-
 def _cell(p: TrendPoint | None, name: str, value: float, *, first: bool) -> str:
     """One value; D with its sampling-corrected value in brackets; the first measure of a
     track also says what the track was reported as there."""
@@ -361,11 +352,10 @@ def history_rows(history: History, *, all_tracks: bool = False) -> list[list[str
     return rows
 
 
-def history_html(history: History, *, all_tracks: bool = False) -> str:
-    """A small self-contained page (templates/history.html.j2): the inspections, then each
-    track's values per inspection with an inline SVG sparkline per measure."""
-    from anomap.report.templating import render
-
+def history_page(history: History, *, all_tracks: bool = False) -> dict[str, Any]:
+    """What templates/history.html.j2 shows (``anomap.jobs.history.history_html`` renders it):
+    the inspections, then each shown track's values per inspection with a :class:`Sparkline`
+    (or None) per measure."""
     tracks = []
     for t in shown_tracks(history, all_tracks=all_tracks):
         label = f"{t.kind} {t.key}" + (f" {t.name}" if t.name else "")
@@ -391,16 +381,16 @@ def history_html(history: History, *, all_tracks: bool = False) -> str:
         }
         for i in history.inspections
     ]
-    return render(
-        "history.html.j2",
-        inspections=inspections,
-        tolerance_m=f"{history.tolerance_m:.2f}",
-        tracks=tracks,
-    )
+    return {
+        "inspections": inspections,
+        "tolerance_m": f"{history.tolerance_m:.2f}",
+        "tracks": tracks,
+    }
 
 
-#: Moved to anomap.jobs.history (they read and write files); these names go next release.
-_MOVED = ("load_inspection", "site_history", "write_history")
+#: Moved to anomap.jobs.history (they read and write files, or render the page); these names
+#: go next release.
+_MOVED = ("history_html", "load_inspection", "site_history", "sparkline_svg", "write_history")
 
 
 def __getattr__(name: str) -> Any:

@@ -25,11 +25,12 @@ import math
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple, TypeVar
+from typing import Final, NamedTuple, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
+from anomap.change.config import FeatureConfig
 from anomap.core.transforms import transform_points
 
 FloatArray = NDArray[np.float64]
@@ -377,7 +378,7 @@ class ViewChange:
     against every baseline. cold_patch_c: the most negative mean over a surface patch of the
     relative thermal change (test minus baseline, each object's own median change removed; the
     least cold over the baselines), °C. cold_fraction: the largest share of an object's pixels
-    colder than ``cold_threshold_c`` relative to its own change against every baseline.
+    colder than ``VIEW_COLD_THRESHOLD_C`` relative to its own change against every baseline.
     cold_patch_agreed_c: the same, each spot penalised by how much the baselines disagree on it
     (max - min over the baselines; their disagreement is the spot's noise), °C.
     cold_object_c: the coldest object's median thermal change relative to the view's passive
@@ -584,41 +585,60 @@ def _largest_area(region: NDArray[np.bool_], pixel_area: FloatArray) -> float:
     return float(areas[1:].max())
 
 
+#: Fixed settings of :func:`view_changes` (ours; not in FeatureConfig, no caller sets them).
+#: An object's median depth change counts from this (m: about the L515's depth pixel at 3 m).
+VIEW_OBJECT_TOLERANCE_M: Final = 0.008
+#: A pixel counts as cold for ``cold_fraction`` when this much below its object's change (°C).
+VIEW_COLD_THRESHOLD_C: Final = 0.4
+#: Fewest inner pixels of an object in a view for its object-level changes.
+VIEW_MIN_OBJECT_PIXELS: Final = 60
+#: Pixels this close to another instance are left out of the object-level maps (mask rims:
+#: reprojection and thermal blur live there).
+VIEW_EDGE_PX: Final = 1
+#: A test pixel and its baseline sample lie on the same surface when their depths differ by
+#: less than this along the normal (and 3x this along the ray), m.
+VIEW_SAME_SURFACE_M: Final = 0.02
+
+
 def view_changes(
     tests: list[ViewGrid],
     bases: list[list[ViewGrid]],
     T_testmap_basemap: list[FloatArray],
+    config: FeatureConfig | None = None,
     *,
-    depth_tolerance_m: float = 0.03,
-    depth_tolerance_rel: float = 0.01,
-    object_tolerance_m: float = 0.008,
-    patch_m: float = 0.03,
-    cold_threshold_c: float = 0.4,
-    min_object_pixels: int = 60,
-    edge_px: int = 1,
-    same_surface_m: float = 0.02,
-    passive_range_c: float = 4.0,
-    patch_min_pixels: int = 3,
-    pixel_clip_c: float = 3.0,
     same_ids: bool = False,
-    shift_px: int = 2,
-    edge_contrast_c: float = 0.3,
     trace: list[tuple[str, int, int, float, int]] | None = None,
 ) -> ViewChange:
     """Per-view change features (see :class:`ViewChange`). tests: the test inspection's views;
     bases[i]: baseline i's views; T_testmap_basemap[i]: (4, 4) baseline i's map frame to the
-    test's (the inverse of the global alignment). Tolerances: a pixel is nearer/farther when
-    the depth differs by more than ``depth_tolerance_m + depth_tolerance_rel * depth`` from
-    every baseline; an object's median change counts from ``object_tolerance_m``. A patch is the
-    mean over the ``patch_m`` cube of the surface around a pixel (at least
-    ``patch_min_pixels``, each clipped to ``pixel_clip_c``; see _surface_patch_mean).
-    same_ids: the instance ids are the same in every inspection (imported masks), so a pixel's
-    thermal is compared only where the baseline saw the same instance there. shift_px: the
-    test is compared with the coldest baseline value within this many pixels (see
-    _local_min), and a test pixel within as many of a member more than ``edge_contrast_c``
-    colder than its own is not compared (see _beside_colder). trace: when
-    given, each object's new coldest patch is appended as (name, view, object id, °C, flat
-    pixel index on the view grid), for failure analysis."""
+    test's (the inverse of the global alignment). config: the ``view_*`` settings of
+    :class:`anomap.change.config.FeatureConfig` (None: its defaults); the rest are the
+    ``VIEW_*`` constants above. Tolerances: a pixel is nearer/farther when the depth differs
+    by more than ``view_depth_tolerance_m + view_depth_tolerance_rel * depth`` from every
+    baseline; an object's median change counts from ``VIEW_OBJECT_TOLERANCE_M``. A patch is
+    the mean over the ``view_patch_m`` cube of the surface around a pixel (at least
+    ``view_patch_min_pixels``, each clipped to ``view_pixel_clip_c``; see
+    _surface_patch_mean). same_ids: the instance ids are the same in every inspection
+    (imported masks), so a pixel's thermal is compared only where the baseline saw the same
+    instance there. ``view_shift_px``: the test is compared with the coldest baseline value
+    within this many pixels (see _local_min), and a test pixel within as many of a member more
+    than ``view_edge_contrast_c`` colder than its own is not compared (see _beside_colder).
+    trace: when given, each object's new coldest patch is appended as (name, view, object
+    id, °C, flat pixel index on the view grid), for failure analysis."""
+    fc = config or FeatureConfig()
+    depth_tolerance_m = fc.view_depth_tolerance_m
+    depth_tolerance_rel = fc.view_depth_tolerance_rel
+    patch_m = fc.view_patch_m
+    passive_range_c = fc.view_passive_range_c
+    patch_min_pixels = fc.view_patch_min_pixels
+    pixel_clip_c = fc.view_pixel_clip_c
+    shift_px = fc.view_shift_px
+    edge_contrast_c = fc.view_edge_contrast_c
+    object_tolerance_m = VIEW_OBJECT_TOLERANCE_M
+    cold_threshold_c = VIEW_COLD_THRESHOLD_C
+    min_object_pixels = VIEW_MIN_OBJECT_PIXELS
+    edge_px = VIEW_EDGE_PX
+    same_surface_m = VIEW_SAME_SURFACE_M
     near_best = far_best = 0.0
     dz_best = frac_best = 0.0
     cold_best = cold_z_best = 0.0

@@ -22,10 +22,10 @@ def init(
     base_frame: Annotated[str, typer.Option(help="The robot body frame.")] = "base_link",
 ) -> None:
     """Write a draft rig from the topics, types and encodings RECORDING holds."""
-    from anomap.config.loading import save_yaml
     from anomap.errors import InputError
     from anomap.io.recording import open_recording
     from anomap.io.rig_draft import draft_rig
+    from anomap.io.yamlfile import save_yaml
 
     guard_output(out, inputs=[recording], folder=False, what="rig file")
     if out.exists() and not force:

@@ -228,9 +228,9 @@ def load_rig(path: Path | str) -> Rig:
     return rig.model_copy(update={"sensors": sensors})
 
 
-def save_yaml(path: Path, data: Any, *, header: str = "") -> Path:
-    """Write YAML atomically (temp file beside it, then rename)."""
-    from anomap.io.atomic import atomic_write_text
+def dump_yaml(data: Any, *, header: str | None = None) -> str:
+    """``data`` as YAML text (keys in their order), after ``header`` (a comment) if one is given.
 
-    text = (header + "\n" if header else "") + yaml.safe_dump(data, sort_keys=False)
-    return atomic_write_text(path, text)
+    Pure: writing the file is ``anomap.io.yamlfile.save_yaml``.
+    """
+    return (header + "\n" if header else "") + yaml.safe_dump(data, sort_keys=False)

@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from anomap.detect.registry import BACKGROUND, MaskWindow, SegmentationResult
+from anomap.core.segmentation import BACKGROUND, MaskWindow, SegmentationResult
 from anomap.errors import FormatError, InputError
 
 FloatArray = NDArray[np.float32]

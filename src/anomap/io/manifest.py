@@ -43,7 +43,7 @@ def write_manifest(
     import datetime as dt
 
     from anomap import __version__
-    from anomap.config.loading import save_yaml
+    from anomap.io.yamlfile import save_yaml
 
     rig_path = None
     if isinstance(rig, Rig):

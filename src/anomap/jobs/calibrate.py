@@ -30,11 +30,12 @@ from anomap.change.calibrate import (
     target_blob,
     undistorted_pixels,
 )
-from anomap.config.loading import load_rig, save_yaml
+from anomap.config.loading import load_rig
 from anomap.core.records import ImageRecord
 from anomap.errors import CalibrationError, InputError
 from anomap.io.recording import open_recording
 from anomap.io.rig_resolution import resolve_rig
+from anomap.io.yamlfile import save_yaml
 from anomap.labeling.values import thermal_celsius
 
 __all__ = [

@@ -3,7 +3,7 @@
 
 1. read each ``anomap inspect`` output folder (inspection.json, findings.json, changes.json)
 2. order them by recording start and follow each object and finding (change.history)
-3. write history.json and history.html, where asked
+3. render history.html; write history.json and history.html, where asked
 
     result = run_history([out1, out2, out3], out=Path("history.html"))
 """
@@ -20,9 +20,10 @@ from anomap.change.history import (
     History,
     Inspection,
     build_history,
-    history_html,
     history_json,
+    history_page,
     history_rows,
+    sparkline,
 )
 from anomap.errors import InputError
 from anomap.inputs import first_repeat
@@ -32,9 +33,11 @@ from anomap.io.manifest import read_manifest
 
 __all__ = [
     "HistoryResult",
+    "history_html",
     "load_inspection",
     "run_history",
     "site_history",
+    "sparkline_svg",
     "write_history",
 ]
 
@@ -151,6 +154,23 @@ def site_history(out_dirs: Sequence[Path | str], *, tolerance_m: float = 0.25) -
         )
         raise InputError(msg)
     return build_history([load_inspection(d) for d in out_dirs], tolerance_m=tolerance_m)
+
+
+def sparkline_svg(values: Sequence[float], *, width: int = 120, height: int = 28) -> str:
+    """An inline SVG polyline of ``values`` (NaN: a gap), scaled to its own range; "" when no
+    value is finite."""
+    from anomap.report.templating import render
+
+    spark = sparkline(values, width=width, height=height)
+    return "" if spark is None else render("partials/sparkline.svg.j2", spark=spark).rstrip("\n")
+
+
+def history_html(history: History, *, all_tracks: bool = False) -> str:
+    """A small self-contained page (templates/history.html.j2): the inspections, then each
+    track's values per inspection with an inline SVG sparkline per measure."""
+    from anomap.report.templating import render
+
+    return render("history.html.j2", **history_page(history, all_tracks=all_tracks))
 
 
 def write_history(

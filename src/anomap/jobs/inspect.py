@@ -47,6 +47,7 @@ if TYPE_CHECKING:
     from anomap.fusion.findings import FusionResult
     from anomap.fusion.reflections import AcousticView
     from anomap.labeling.stream import Detector
+    from anomap.report.html import ReportImage
 
 FloatArray = NDArray[np.float64]
 
@@ -757,7 +758,7 @@ def _write_findings(staging: Path, fused: FusionResult) -> None:
 
 
 def _write_config(staging: Path, cfg: InspectConfig, mapping: MapJobConfig) -> None:
-    from anomap.config.loading import save_yaml
+    from anomap.io.yamlfile import save_yaml
 
     resolved = cfg.model_copy(update={"mapping": mapping})
     save_yaml(
@@ -794,6 +795,16 @@ def _write_manifest(
     )
 
 
+def _change_thumbnails(change: ChangeOutcome) -> dict[int, list[ReportImage]]:
+    """The before/after thumbnails of each change finding (by id), from its captures."""
+    from anomap.report.thumbnails import before_after_thumbnails
+
+    return {
+        fid: before_after_thumbnails(v.views, modality=v.modality)
+        for fid, v in change.views.items()
+    }
+
+
 def _report(
     staging: Path,
     recording: Recording,
@@ -810,7 +821,8 @@ def _report(
 ) -> Path:
     from anomap.report import build_report
 
-    thumbs, sections = ({}, ()) if change is None else (change.thumbnails, change.sections)
+    thumbs = {} if change is None else _change_thumbnails(change)
+    sections = () if change is None else change.sections
     return build_report(
         staging / "report.html",
         recording=recording,

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from anomap.config.loading import load_rig, save_yaml
+from anomap.config.loading import load_rig
 from anomap.core.records import ImageRecord
 from anomap.core.trajectory import Trajectory, interpolate_poses
 from anomap.errors import InputError
@@ -35,6 +35,7 @@ from anomap.io.rig_resolution import resolve_rig
 from anomap.io.thermal.export import write_png
 from anomap.io.thermal.palette import temperature_to_palette
 from anomap.io.trajectory import read_tum, write_tum
+from anomap.io.yamlfile import save_yaml
 from anomap.labeling.config import KeyframeConfig
 from anomap.labeling.keyframes import AUTHORS_EXAMPLE, select_keyframes_config
 from anomap.labeling.values import image_values

@@ -720,10 +720,10 @@ def _write_outputs(
     quality: dict[str, Any],
     config: MapJobConfig,
 ) -> None:
-    from anomap.config.loading import save_yaml
     from anomap.io.atomic import staged_output_dir
     from anomap.io.pointcloud import write_point_cloud
     from anomap.io.trajectory import write_tum
+    from anomap.io.yamlfile import save_yaml
 
     with staged_output_dir(out, merge=OUTPUT_FILES) as staging:
         write_tum(staging / "trajectory.tum", trajectory)

@@ -8,12 +8,16 @@ the frame's pose.
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from anomap.core.camera import CameraModel
+
+if TYPE_CHECKING:
+    from anomap.report.html import ReportImage
 
 UInt8Array = NDArray[np.uint8]
 FloatArray = NDArray[np.float64]
@@ -146,4 +150,35 @@ def mask_thumbnail(
     if label:
         _caption(big, label)
     out: UInt8Array = np.asarray(big, dtype=np.uint8)
+    return out
+
+
+def before_after_thumbnails(
+    views: Sequence[tuple[str, int, ArrayLike, ArrayLike]], *, modality: str
+) -> list[ReportImage]:
+    """The report's images of a change finding: per view (``when`` "before" or "after", the
+    capture's stamp in ns, its (H, W) values in °C or m as ``modality`` "thermal" or
+    "depth", the (H, W) bool outline of the object) a :func:`mask_thumbnail`, all over one
+    colour range (2nd-98th percentile of their finite values) so that before and after
+    compare; [] when no value is finite."""
+    from anomap.report.html import ReportImage
+    from anomap.report.render import encode_png
+
+    shots = [(when, stamp, np.asarray(values), mask) for when, stamp, values, mask in views]
+    finite = np.concatenate([v[np.isfinite(v)].astype(np.float64) for _, _, v, _ in shots] or [[]])
+    if finite.size == 0:
+        return []
+    lo, hi = float(np.percentile(finite, 2)), float(np.percentile(finite, 98))
+    unit = "C" if modality == "thermal" else "m"
+    out = []
+    for when, stamp, values, mask in shots:
+        img = mask_thumbnail(
+            values,
+            mask,
+            value_range=(lo, max(hi, lo + 1e-3)),
+            modality=modality,
+            label=f"{when}: {lo:.1f}-{hi:.1f} {unit}",
+        )
+        source = "baseline" if when == "before" else "this inspection"
+        out.append(ReportImage(encode_png(img), f"{when} ({source}), capture {stamp}"))
     return out

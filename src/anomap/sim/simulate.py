@@ -610,9 +610,9 @@ def write_inspection(
     """recording, rig.yaml and truth/ of one inspection into ``folder`` (a staging folder).
 
     Returns the messages written per topic and the recording's size in bytes."""
-    from anomap.config.loading import save_yaml
     from anomap.core.trajectory import Trajectory
     from anomap.io.recording.writer import open_writer
+    from anomap.io.yamlfile import save_yaml
     from anomap.sim.raycast import SceneRaycaster
     from anomap.sim.truth import TruthWriter
 
@@ -700,7 +700,7 @@ def simulate(
     Raises InputError for an unknown scene, fault or sensor, and when ``out`` exists and
     ``overwrite`` is False.
     """
-    from anomap.config.loading import save_yaml
+    from anomap.io.yamlfile import save_yaml
     from anomap.sim.scenes import get_scene
 
     out = Path(out)

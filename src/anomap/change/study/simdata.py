@@ -276,7 +276,7 @@ def _fault_visibility(truth: Path, object_ids: Sequence[int]) -> dict[str, dict[
 def _write_sample(root: str, record: dict[str, Any], sim: dict[str, Any]) -> tuple[float, float]:
     """Simulate one sample into a staging folder beside its final place, then rename it there
     (a reader never sees a half sample; a crash leaves only a ``.partial`` folder)."""
-    from anomap.config.loading import save_yaml
+    from anomap.io.yamlfile import save_yaml
     from anomap.sim.simulate import SimConfig, plan_inspection, write_inspection
 
     t0, c0 = time.monotonic(), time.process_time()
@@ -408,7 +408,8 @@ def make_change_dataset(
     """
     import multiprocessing
 
-    from anomap.config.loading import load_model, save_yaml
+    from anomap.config.loading import load_model
+    from anomap.io.yamlfile import save_yaml
     from anomap.sim.simulate import SimConfig, resolve_config
 
     root = Path(out_dir)

@@ -74,7 +74,7 @@ from anomap.io.recording.encode import (
     TRANSFORM_STAMPED,
     check_record,
 )
-from anomap.io.recording.writer import RecordingWriter, TopicSpec
+from anomap.io.recording.writer_base import RecordingWriter, TopicSpec
 
 FOLDER_FORMAT: Final = "anomap-folder"
 FOLDER_VERSION: Final = 1

@@ -35,7 +35,6 @@ from anomap.errors import (
     RecordingError,
     warn_once,
 )
-from anomap.io.recording import detect_format
 from anomap.io.recording.base import (
     Damage,
     Message,
@@ -45,6 +44,7 @@ from anomap.io.recording.base import (
     TopicInfo,
 )
 from anomap.io.recording.decode import DECODERS, decode_message, is_supported
+from anomap.io.recording.formats import detect_format
 
 __all__ = ["RosbagRecording"]
 
