@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -32,217 +34,107 @@ ConfigOpt = Annotated[
 ]
 
 
-def _setup(dataset: Path, out: Path | None, config: Path | None) -> tuple[Any, Path, Any]:
-    from anomap.change.study.dataset import load_dataset
-    from anomap.change.study.evaluate import load_change_config
-
-    work = out or (dataset.parent / "change_out")
-    # a cache of features and models, kept between runs: an interrupted run goes on
-    guard_output(work, inputs=[dataset, config], folder=True, what="working folder", resumable=True)
-    ds = load_dataset(dataset)
-    cfg = load_change_config(config)
-    return ds, work, cfg
-
-
-def features(dataset: DatasetArg, out: OutOpt = None, config: ConfigOpt = None) -> None:
-    """Compute (or reuse) the features of every sample of DATASET against its baselines."""
-    from anomap.change.extract import dataset_features
-
-    ds, work, cfg = _setup(dataset, out, config)
-    stages = StageProgress()
-    try:
-        result = dataset_features(ds, work, cfg, progress=stages)
-    finally:
-        stages.close()
-    typer.echo(f"features of {len(result)} samples in {work / 'features'}")
+#: The options' help, by option name.
+_HELP = {
+    "--train": "Training samples (STF-Inspector: 58).",
+    "--test": "Test samples (STF-Inspector: 69).",
+    "--baselines": "Fault-free baseline inspections ('normal i').",
+    "--seed": "The site (every inspection is of one plenum).",
+    "--scale": "Image resolution factor in (0, 1]; 1 = the seed's sensor sizes.",
+    "--format": "ros2-sqlite3 (default), ros1, ros2-mcap, folder.",
+    "--angles": "Capture angles of the rotation platform (default 8).",
+    "--dwell": "Seconds stopped at each angle (default 2).",
+    "--workers": "Processes, one core each.",
+    "--out": "Change map PLY to write.",
+    "--normal-scales": "M3C2 normal scale(s) D, diameters in m, comma-separated.",
+    "--projection-scale": "M3C2 projection scale d (cylinder diameter), m.",
+    "--max-depth": "M3C2 cylinder half length, m.",
+    "--registration-error": "Alignment error added to the level of detection, m.",
+    "--core-spacing": "Core point spacing, m (0: every compared point).",
+}
 
 
-def train(dataset: DatasetArg, out: OutOpt = None, config: ConfigOpt = None) -> None:
-    """Train the MLP of each feature set on the train split of DATASET (models/)."""
-    from anomap.change.study.evaluate import train_dataset_models
-
-    ds, work, cfg = _setup(dataset, out, config)
-    stages = StageProgress()
-    try:
-        paths = train_dataset_models(ds, work, cfg, progress=stages)
-    finally:
-        stages.close()
-    typer.echo(f"trained {len(paths)} models on {len(ds.split('train'))} samples:")
-    for name, path in paths.items():
-        typer.echo(f"  {name}: {path}")
+def _opt(*names: str, number: bool = False) -> Any:
+    return typer.Option(*names, help=_HELP[names[0]], parser=finite_float if number else None)
 
 
-def _pct(x: float | None) -> str:
-    return "-" if x is None else f"{100 * x:.2f}%"
+def _study(job: str, doc: str) -> Callable[..., None]:
+    """A command that runs ``anomap.jobs.change.<job>`` on DATASET in its working folder."""
 
+    def command(dataset: DatasetArg, out: OutOpt = None, config: ConfigOpt = None) -> None:
+        from anomap.jobs import change
 
-def _print_tables(report: dict[str, Any]) -> None:
-    from rich.console import Console
-    from rich.table import Table
+        work = out or (dataset.parent / "change_out")
+        # a cache of features and models, kept between runs: an interrupted run goes on
+        guard_output(
+            work, inputs=[dataset, config], folder=True, what="working folder", resumable=True
+        )
+        stages = StageProgress()
+        try:
+            result = getattr(change, job)(dataset, work, config, progress=stages)
+        finally:
+            stages.close()
+        sys.stdout.write(result.text())
 
-    console = Console()
-    t5 = Table(title="Table 5: detection (test split)")
-    for col in ("fault", "method", "precision", "recall", "F1"):
-        t5.add_column(col)
-    for fault in ("deformation", "leakage"):
-        for method in ("stf", "anomap", "seed"):
-            row = (report["table5"].get(method) or {}).get(fault)
-            if row:
-                t5.add_row(
-                    fault, method, _pct(row["precision"]), _pct(row["recall"]), _pct(row["f1"])
-                )
-    console.print(t5)
-
-    def rates_table(title: str, rows: dict[str, Any]) -> Table:
-        t = Table(title=title)
-        for col in ("method", "TP", "FP", "TN", "FN"):
-            t.add_column(col)
-        for method, r in rows.items():
-            if method == "seed" or not r:
-                continue
-            t.add_row(method, _pct(r["tp"]), _pct(r["fp"]), _pct(r["tn"]), _pct(r["fn"]))
-        for method, r in rows.get("seed", {}).items():
-            if "tp" in r:
-                t.add_row(
-                    f"seed {method}", _pct(r["tp"]), _pct(r["fp"]), _pct(r["tn"]), _pct(r["fn"])
-                )
-        return t
-
-    console.print(rates_table("Table 6: deformation, percentile vs Hausdorff", report["table6"]))
-    console.print(rates_table("Table 7: leakage, relative vs absolute thermal", report["table7"]))
-    for fault in ("deformation", "leakage"):
-        rows = dict(report["table8"][fault])
-        rows["seed"] = report["table8"]["seed"][fault]
-        console.print(rates_table(f"Table 8: {fault}, without T&RH", rows))
-
-
-def eval_(dataset: DatasetArg, out: OutOpt = None, config: ConfigOpt = None) -> None:
-    """Train on the train split, score the test split and print the seed's Tables 5-8
-    (also written to eval.json)."""
-    from anomap.change.study.evaluate import evaluate_dataset
-
-    ds, work, cfg = _setup(dataset, out, config)
-    stages = StageProgress()
-    try:
-        report = evaluate_dataset(ds, work, cfg, progress=stages)
-    finally:
-        stages.close()
-    _print_tables(report)
-    typer.echo(f"wrote {work / 'eval.json'}")
+    command.__doc__ = doc
+    return command
 
 
 def dataset(
     out: Annotated[Path, typer.Argument(help="Dataset folder (resumed if it exists).")],
-    train: Annotated[
-        int, typer.Option("--train", help="Training samples (STF-Inspector: 58).")
-    ] = 58,
-    test: Annotated[int, typer.Option("--test", help="Test samples (STF-Inspector: 69).")] = 69,
-    baselines: Annotated[
-        int, typer.Option("--baselines", help="Fault-free baseline inspections ('normal i').")
-    ] = 3,
-    seed: Annotated[int, typer.Option(help="The site (every inspection is of one plenum).")] = 0,
-    scale: Annotated[
-        float,
-        typer.Option(
-            help="Image resolution factor in (0, 1]; 1 = the seed's sensor sizes.",
-            parser=finite_float,
-        ),
-    ] = 1.0,
-    fmt: Annotated[
-        str, typer.Option("--format", help="ros2-sqlite3 (default), ros1, ros2-mcap, folder.")
-    ] = "ros2-sqlite3",
-    angles: Annotated[
-        int | None, typer.Option(help="Capture angles of the rotation platform (default 8).")
-    ] = None,
-    dwell: Annotated[
-        float | None,
-        typer.Option(help="Seconds stopped at each angle (default 2).", parser=finite_float),
-    ] = None,
-    workers: Annotated[int, typer.Option(help="Processes, one core each.")] = 2,
+    train: Annotated[int, _opt("--train")] = 58,
+    test: Annotated[int, _opt("--test")] = 69,
+    baselines: Annotated[int, _opt("--baselines")] = 3,
+    seed: Annotated[int, _opt("--seed")] = 0,
+    scale: Annotated[float, _opt("--scale", number=True)] = 1.0,
+    fmt: Annotated[str, _opt("--format")] = "ros2-sqlite3",
+    angles: Annotated[int | None, _opt("--angles")] = None,
+    dwell: Annotated[float | None, _opt("--dwell", number=True)] = None,
+    workers: Annotated[int, _opt("--workers")] = 2,
 ) -> None:
     """Simulate the STF-Inspector protocol into OUT: baselines/, samples/ (classes 00/10/01/11) and,
     once all are complete, OUT/dataset.yaml. Rerun to resume an interrupted run."""
-    from anomap.change.study.simdata import make_change_dataset
+    from anomap.jobs.change import run_change_dataset
 
     guard_output(out, inputs=[], folder=True, what="dataset folder", resumable=True)
-    platform: dict[str, float | int] = {}
-    if angles is not None:
-        platform["captures_per_point"] = angles
-    if dwell is not None:
-        platform["dwell_s"] = dwell
     with progress_bar("simulating inspections") as progress:
-        result = make_change_dataset(
-            out,
-            n_train=train,
-            n_test=test,
-            n_baselines=baselines,
-            seed=seed,
-            scale=scale,
-            format=fmt,
-            platform=platform or None,
-            workers=workers,
-            progress=progress,
-        )
-    for line in result.lines():
-        typer.echo(line)
+        result = run_change_dataset(
+            out, n_train=train, n_test=test, n_baselines=baselines, seed=seed, scale=scale,
+            format=fmt, angles=angles, dwell_s=dwell, workers=workers, progress=progress,
+        )  # fmt: skip
+    sys.stdout.write(result.text())
 
 
 def sitemap(
     reference: Annotated[Path, typer.Argument(help="Baseline point cloud (PLY, PCD, LAS, E57).")],
     compared: Annotated[Path, typer.Argument(help="New point cloud, aligned to the baseline.")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Change map PLY to write.")],
-    normal_scales: Annotated[
-        str, typer.Option(help="M3C2 normal scale(s) D, diameters in m, comma-separated.")
-    ] = "0.1,0.2,0.4",
-    projection_scale: Annotated[
-        float,
-        typer.Option(help="M3C2 projection scale d (cylinder diameter), m.", parser=finite_float),
-    ] = 0.1,
-    max_depth: Annotated[
-        float, typer.Option(help="M3C2 cylinder half length, m.", parser=finite_float)
-    ] = 0.25,
-    registration_error: Annotated[
-        float,
-        typer.Option(
-            help="Alignment error added to the level of detection, m.", parser=finite_float
-        ),
-    ] = 0.0,
-    core_spacing: Annotated[
-        float,
-        typer.Option(help="Core point spacing, m (0: every compared point).", parser=finite_float),
-    ] = 0.0,
+    out: Annotated[Path, _opt("--out", "-o")],
+    normal_scales: Annotated[str, _opt("--normal-scales")] = "0.1,0.2,0.4",
+    projection_scale: Annotated[float, _opt("--projection-scale", number=True)] = 0.1,
+    max_depth: Annotated[float, _opt("--max-depth", number=True)] = 0.25,
+    registration_error: Annotated[float, _opt("--registration-error", number=True)] = 0.0,
+    core_spacing: Annotated[float, _opt("--core-spacing", number=True)] = 0.0,
 ) -> None:
     """Write the C2C and M3C2 change map of COMPARED against REFERENCE (fields c2c_m, m3c2_m,
     m3c2_lod_m, significant), for CloudCompare or the report."""
-    from anomap.change.sitemap import change_map_summary, site_change_map, write_change_map
-    from anomap.errors import InputError
-    from anomap.io.pointcloud import read_point_cloud
+    from anomap.jobs.change import run_change_sitemap
 
     guard_output(out, inputs=[reference, compared], folder=False, what="change map")
-    try:
-        scales = [finite_float(s) for s in normal_scales.split(",") if s.strip()]
-    except (ValueError, typer.BadParameter) as err:
-        msg = f"--normal-scales must be numbers in m separated by commas, got {normal_scales!r}"
-        raise InputError(msg) from err
-    cloud = site_change_map(
-        read_point_cloud(reference),
-        read_point_cloud(compared),
-        normal_scales_m=scales,
-        projection_scale_m=projection_scale,
-        max_depth_m=max_depth,
-        registration_error_m=registration_error,
-        core_spacing_m=core_spacing,
-    )
-    write_change_map(out, cloud)
-    s = change_map_summary(cloud)
-    typer.echo(
-        f"{s['points']} points, M3C2 defined at {s['m3c2_defined']}, significant at "
-        f"{s['significant']} ({100 * s['significant_fraction']:.1f} %): {out}"
-    )
+    result = run_change_sitemap(
+        reference, compared, out, normal_scales=normal_scales, projection_scale_m=projection_scale,
+        max_depth_m=max_depth, registration_error_m=registration_error, core_spacing_m=core_spacing,
+    )  # fmt: skip
+    sys.stdout.write(result.text())
 
 
-app.command("features")(features)
-app.command("train")(train)
-app.command("eval")(eval_)
+for _name, _job, _doc in (
+    ("features", "run_change_features", "Compute (or reuse) the features of every sample of "
+     "DATASET against its baselines."),
+    ("train", "run_change_train", "Train the MLP of each feature set on the train split of "
+     "DATASET (models/)."),
+    ("eval", "run_change_eval", "Train on the train split, score the test split and print the "
+     "seed's Tables 5-8\n    (also written to eval.json)."),
+):  # fmt: skip
+    app.command(_name)(_study(_job, _doc))
 app.command("dataset")(dataset)
 app.command("sitemap")(sitemap)

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
@@ -62,30 +63,13 @@ def sim(
 ) -> None:
     """Simulate SCENE: write OUT/recording, OUT/rig.yaml, OUT/truth/ and
     OUT/config.resolved.yaml (with --series K: OUT/inspection_00 ... each with the same)."""
-    from anomap.config.loading import load_model
-    from anomap.errors import InputError
     from anomap.sim.simulate import SimConfig, simulate
 
-    data: dict[str, Any] = {
-        "scene": scene,
-        "seed": seed,
-        "faults": _split(faults),
-        "series": series,
-        "format": fmt,
-        "duration_s": duration,
-        "scale": scale,
-    }
-    if platform is not None:
-        data["platform"] = platform
-    if sensors is not None:
-        data["sensors"] = _split(sensors)
-    config = load_model(SimConfig, data, source="anomap sim", error=InputError)
+    config = SimConfig.from_options(
+        scene, seed=seed, faults=faults, series=series, format=fmt, duration_s=duration,
+        scale=scale, platform=platform, sensors=sensors,
+    )  # fmt: skip
     guard_output(out, inputs=[], folder=True)
     with progress_bar("simulating") as progress:
         result = simulate(config, out, progress=progress, overwrite=overwrite)
-    for line in result.lines():
-        typer.echo(line)
-
-
-def _split(text: str | None) -> list[str]:
-    return [part.strip() for part in (text or "").split(",") if part.strip()]
+    sys.stdout.write("".join(line + "\n" for line in result.lines()))

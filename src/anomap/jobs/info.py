@@ -91,6 +91,10 @@ class RecordingReport:
     def errors(self) -> list[str]:
         return [p.message for _, p in self.rig.errors] if self.rig else []
 
+    def text(self) -> str:
+        """The command's printed text: the tables of ``report_text``."""
+        return report_text(self.to_json())
+
     def to_json(self) -> dict[str, Any]:
         s = self.summary
         data: dict[str, Any] = {
@@ -179,6 +183,10 @@ class PointCloudReport:
     def damage_line(self) -> str:
         return ""
 
+    def text(self) -> str:
+        """The command's printed text: the tables of ``report_text``."""
+        return report_text(self.to_json())
+
     def to_json(self) -> dict[str, Any]:
         def stats(name: str, values: np.ndarray) -> dict[str, Any]:
             finite = values[np.isfinite(values)] if values.dtype.kind == "f" else values
@@ -198,6 +206,69 @@ class PointCloudReport:
             "points": len(self.cloud),
             "fields": fields,
         }
+
+
+def report_text(data: dict[str, Any]) -> str:
+    """What ``anomap info`` prints for a report's ``to_json()``: tables, 240 columns wide (every
+    cell whole, for a file or a pager)."""
+    import io
+
+    from rich.console import Console
+    from rich.table import Table
+
+    buffer = io.StringIO()
+    console = Console(file=buffer, highlight=False, width=240)
+    if data["kind"] == "point_cloud":
+        console.print(f"[bold]{data['path']}[/]  point cloud, {data['points']} points")
+        table = Table("field", "dtype", "shape", "min", "max")
+        for f in data["fields"]:
+            table.add_row(
+                f["name"], f["dtype"], str(f["shape"]), f"{f['min']:.6g}", f"{f['max']:.6g}"
+            )
+        console.print(table)
+        return buffer.getvalue()
+    size_mb = data["size_bytes"] / 1e6
+    console.print(
+        f"[bold]{data['path']}[/]  {data['format']}, {size_mb:.1f} MB, "
+        f"{data['message_count']} messages, {data['duration_s']:.2f} s"
+    )
+    table = Table("topic", "type", "count", "rate Hz", "start (s)", "end (s)", "stamps")
+    for t in data["topics"]:
+        count = str(t["count"])
+        if t["count"] != t["index_count"]:
+            count += f" of {t['index_count']}"
+        table.add_row(
+            t["name"],
+            t["msgtype"],
+            count,
+            f"{t['rate_hz']:.2f}",
+            f"{t['first_stamp_s']:.3f}",
+            f"{t['last_stamp_s']:.3f}",
+            "header" if t["stamps_from_header"] else "log",
+        )
+    console.print(table)
+    rig = data.get("rig")
+    if rig:
+        console.print(f"[bold]rig[/]  base frame {rig['base_frame']}")
+        table = Table(
+            "sensor", "kind", "topic", "count", "frame", "intrinsics", "extrinsics (to base)"
+        )
+        for s in rig["sensors"]:
+            table.add_row(
+                s["name"],
+                s["kind"],
+                s["topic"] if s["found"] else f"[red]{s['topic']} (absent)[/]",
+                str(s["count"]),
+                s["frame_id"] or "-",
+                s["intrinsics_text"] or "-",
+                s["extrinsics_text"] or "-",
+            )
+        console.print(table)
+        for p in rig["problems"]:
+            style = "red" if p["severity"] == "error" else "yellow"
+            console.print(f"[{style}]{p['severity']}[/]: {p['message']}")
+    # a damaged recording is said once, by the warning after the report
+    return buffer.getvalue()
 
 
 def describe_path(

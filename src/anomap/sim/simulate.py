@@ -144,6 +144,42 @@ class SimConfig(BaseModel):
     def _format_alias(cls, value: Any) -> Any:
         return FORMAT_ALIASES.get(value, value) if isinstance(value, str) else value
 
+    @classmethod
+    def from_options(
+        cls,
+        scene: str,
+        *,
+        seed: int = 0,
+        faults: str | None = None,
+        series: int = 1,
+        format: str = "ros2-sqlite3",
+        duration_s: float | None = None,
+        scale: float = 1.0,
+        platform: str | None = None,
+        sensors: str | None = None,
+    ) -> SimConfig:
+        """The config of ``anomap sim``'s options (``faults`` and ``sensors`` comma-separated;
+        None: the scene's). Raises InputError naming the option that is wrong."""
+        from anomap.config.loading import load_model
+
+        def split(text: str | None) -> list[str]:
+            return [part.strip() for part in (text or "").split(",") if part.strip()]
+
+        data: dict[str, Any] = {
+            "scene": scene,
+            "seed": seed,
+            "faults": split(faults),
+            "series": series,
+            "format": format,
+            "duration_s": duration_s,
+            "scale": scale,
+        }
+        if platform is not None:
+            data["platform"] = platform
+        if sensors is not None:
+            data["sensors"] = split(sensors)
+        return load_model(cls, data, source="anomap sim", error=InputError)
+
 
 @dataclass(frozen=True, slots=True)
 class InspectionResult:

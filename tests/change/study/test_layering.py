@@ -19,11 +19,11 @@ SRC = Path(anomap.__file__).parent
 #: Modules (paths relative to src/anomap) and packages (ending in "/") that may import anomap.sim.
 SIM_ALLOWED = ("sim/", "change/study/", "jobs/demo.py", "cli/sim.py", "cli/demo.py")
 
-#: ... and anomap.change.study: the study itself, the CLI's ``anomap change`` commands, and the
-#: one-release shims at the old paths.
+#: ... and anomap.change.study: the study itself, the ``anomap change`` job (jobs/change.py), and
+#: the one-release shims at the old paths.
 STUDY_ALLOWED = (
     "change/study/",
-    "cli/change.py",
+    "jobs/change.py",
     "change/dataset.py",
     "change/evaluate.py",
     "change/simdata.py",
@@ -78,7 +78,7 @@ def test_the_walk_sees_the_allowed_imports() -> None:
     # the check is not vacuous: it finds the imports it allows
     modules = {m for _, m in _imports_of(SRC / "change" / "study" / "simdata.py")}
     assert "anomap.sim.simulate" in modules  # inside a function
-    assert any(m.startswith("anomap.change.study") for _, m in _imports_of(SRC / "cli/change.py"))
+    assert any(m.startswith("anomap.change.study") for _, m in _imports_of(SRC / "jobs/change.py"))
 
 
 def test_every_spelling_of_an_import_is_seen() -> None:
