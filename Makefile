@@ -23,7 +23,8 @@ PYTEST_WORKERS ?= auto
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml $(filter-out none,$(LOCK)) scripts/install-system-deps.sh scripts/setup-venv.sh
+$(STAMP): pyproject.toml requirements-build.in $(filter-out none,$(LOCK)) scripts/install-system-deps.sh scripts/setup-venv.sh scripts/lock_inputs.py
+	@test "$(LOCK)" = none || $(PYTHON) scripts/lock_inputs.py --check
 	bash scripts/install-system-deps.sh
 	PYTHON="$(PYTHON)" LOCK_PY="$(LOCK_PY)" bash scripts/setup-venv.sh "$(VENV)" "$(LOCK)"
 	@touch $(STAMP)
@@ -57,6 +58,7 @@ lock:
 	  --index-url https://pypi.org/simple --no-header --quiet -o $(LOCK).partial
 	{ echo "# Every runtime and dev dependency of anomap, with hashes. Made by 'make lock'; do not edit."; \
 	  echo "# Resolved for CPython $(LOCK_PY) on $(LOCK_PLATFORM) from pyproject.toml and requirements-build.in."; \
+	  echo "# inputs sha256: $$($(PYTHON) scripts/lock_inputs.py)"; \
 	  cat $(LOCK).partial; } > $(LOCK).tmp && rm $(LOCK).partial && mv $(LOCK).tmp $(LOCK)
 
 # the same checks against the newest versions pyproject.toml admits (a second CI job: .ci/run-latest)
