@@ -573,24 +573,14 @@ def _write_changes(
 ) -> None:
     """changes.json: every compared object's D, ΔT and verdict (what ``anomap history``
     trends), and the site change map's summary."""
-    import math
-
-    def clean(v: Any) -> Any:
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items()}
-        if isinstance(v, list):
-            return [clean(x) for x in v]
-        return v
-
     doc = {
         "schema_version": 1,
         "baselines": [str(Path(b).resolve()) for b, _ in baselines],
         "objects": outcome.objects,
         "site_map": outcome.site_map,
     }
-    write_json(staging / "changes.json", clean(doc), indent=1)
+    # NaN (an object no baseline measured) is written as null by write_json
+    write_json(staging / "changes.json", doc, indent=1)
 
 
 def _site_change(

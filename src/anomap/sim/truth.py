@@ -21,11 +21,9 @@ truth to files while the recording is written (bounded memory on any duration).
 
 from __future__ import annotations
 
-import dataclasses
 import json
-import math
 import zipfile
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +32,7 @@ from numpy.typing import NDArray
 
 from anomap.core.trajectory import Trajectory
 from anomap.errors import InputError
+from anomap.io.jsonfile import finite_or_none
 from anomap.sim.scene import Scene
 
 FloatArray = NDArray[np.float64]
@@ -47,24 +46,9 @@ _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 
 
 def to_jsonable(value: Any) -> Any:
-    """Plain JSON types from numpy arrays/scalars, tuples, dataclasses and mappings.
-
-    Non-finite floats become None (JSON has no NaN)."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: to_jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    if isinstance(value, Mapping):
-        return {str(k): to_jsonable(v) for k, v in value.items()}
-    if isinstance(value, np.ndarray):
-        return to_jsonable(value.tolist())
-    if isinstance(value, list | tuple):
-        return [to_jsonable(v) for v in value]
-    if isinstance(value, np.generic):
-        return to_jsonable(value.item())
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, Path):
-        return str(value)
-    return value
+    """Plain JSON types from numpy arrays/scalars, tuples, dataclasses and mappings; non-finite
+    floats become None (JSON has no NaN): anomap's one rule, ``io.jsonfile.finite_or_none``."""
+    return finite_or_none(value)
 
 
 def objects_records(scene: Scene) -> list[dict[str, Any]]:
