@@ -68,6 +68,7 @@ test-latest:
 bench: setup
 	$(BIN)/python bench/bench_info.py --size-gb 1
 	$(BIN)/python bench/bench_pointcloud_io.py
+	$(BIN)/python bench/bench_lzf.py
 	$(BIN)/python bench/bench_raycast.py
 	$(BIN)/python bench/bench_sim.py --duration 5
 	$(BIN)/python bench/bench_align.py
