@@ -192,9 +192,9 @@ def _garage(repeat: int) -> dict[str, Any]:
 
     from anomap.core.trajectory import Trajectory, interpolate_poses
     from anomap.core.transforms import invert_T
-    from anomap.io.calibration import load_intrinsics_file
     from anomap.io.pointcloud import read_point_cloud
     from anomap.labeling.project import camera_geometry, project_image_to_points, sample_image
+    from anomap.rig.intrinsics import load_intrinsics_file
 
     cam = load_intrinsics_file(GARAGE / "calibration" / "intrinsics" / "F1.json")
     extr = json.loads((GARAGE / "calibration" / "extrinsics" / "extrinsics.json").read_text())

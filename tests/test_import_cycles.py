@@ -6,7 +6,7 @@ from __future__ import annotations
 #: A stage module re-exporting names that moved into jobs/ (module ``__getattr__``), for one
 #: release; these pairs go with the shims.
 SHIM_PAIRS = {
-    ("anomap.change.calibrate", "anomap.jobs.calibrate"),
+    ("anomap.rig.thermal_offset", "anomap.jobs.calibrate"),
     ("anomap.change.history", "anomap.jobs.history"),
 }
 

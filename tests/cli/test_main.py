@@ -185,7 +185,7 @@ def test_rig_init_drafts_a_rig_that_resolves(
     out_rig = tmp_path / "draft.yaml"
     code, _, err = run(["rig", "init", str(rec), "--out", str(out_rig)], capsys)
     assert code == 0, err
-    from anomap.config.loading import load_rig
+    from anomap.rig.model import load_rig
 
     rig = load_rig(out_rig)
     kinds = {s.kind for s in rig.sensors.values()}

@@ -229,7 +229,7 @@ _JSON_TOKENS = (b"-1", b"1e309", b"null", b"[]", b"{}", b'"x"', b"99999999")
 @FUZZ
 @given(data=mutations(RIG.encode(), tokens=_YAML_TOKENS))
 def test_rig_yaml(work: Path, data: bytes) -> None:
-    from anomap.config.loading import load_rig
+    from anomap.rig.model import load_rig
 
     path = _written(work, "rig.yaml", data)
     reads_or_refuses(lambda: load_rig(path))
@@ -421,13 +421,13 @@ def test_yolo(work: Path, data: bytes) -> None:
 
 def test_the_seeds_are_valid(work: Path) -> None:
     """The fuzzers start from files the readers accept, so mutations probe the real parsing."""
-    from anomap.config.loading import load_rig
     from anomap.io.crackforest import read_seg
     from anomap.io.masks import read_mask_png
     from anomap.io.pointcloud import read_point_cloud
     from anomap.io.recording.ros1scan import Ros1Scanner
     from anomap.io.recording.rosbag import _McapScanner
     from anomap.io.thermal import read_thermal
+    from anomap.rig.model import load_rig
 
     assert load_rig(_written(work, "rig.yaml", RIG.encode())).sensors
     encodings = {

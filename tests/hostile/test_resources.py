@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 from tests.hostile.harness import Case, cases_param, run_case
 
-from anomap.config.rig import MAX_RIG_SENSORS
 from anomap.inputs import MAX_YAML_BYTES
+from anomap.rig.model import MAX_RIG_SENSORS
 
 Prepare = Callable[[Path, Mapping[str, Path]], None]
 
@@ -135,7 +135,7 @@ def test_resource_limit(
 
 
 def test_a_rig_at_the_sensor_limit_loads(tmp_path: Path) -> None:
-    from anomap.config.loading import load_rig
+    from anomap.rig.model import load_rig
 
     _rig_of(MAX_RIG_SENSORS)(tmp_path, {})
     assert len(load_rig(tmp_path / "big.yaml").sensors) == MAX_RIG_SENSORS

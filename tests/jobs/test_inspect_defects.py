@@ -26,14 +26,14 @@ FLOOR_ID = 1
 def _paint_masks(sim: Path, out: Path) -> int:
     """Class masks of the rectangle for every colour image (named by stamp); returns how many
     show some of it."""
-    from anomap.config.loading import load_rig
     from anomap.core.trajectory import interpolate_poses
     from anomap.detect.registry import SegmentationResult
     from anomap.io.masks import write_mask_png
     from anomap.io.recording import open_recording
-    from anomap.io.rig_resolution import resolve_rig
     from anomap.io.trajectory import read_tum
     from anomap.labeling.project import pixel_rays
+    from anomap.rig.model import load_rig
+    from anomap.rig.resolution import resolve_rig
     from anomap.sim.truth import read_mask
 
     rig = load_rig(sim / "rig.yaml")

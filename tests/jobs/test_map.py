@@ -150,9 +150,9 @@ def test_poses_from_tf_compose_map_odom_base() -> None:
     ],
 )
 def test_auto_pose_source(counts: dict[str, int], expected: str) -> None:
-    from anomap.io.rig_resolution import RigResolution, SensorResolution
     from anomap.jobs.map import choose_pose_source
     from anomap.mapping.config import MapJobConfig
+    from anomap.rig.resolution import RigResolution, SensorResolution
 
     def sensor(kind: str, n: int) -> SensorResolution:
         return SensorResolution(

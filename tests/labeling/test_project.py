@@ -271,8 +271,8 @@ def test_labels_are_the_surfaces_the_camera_sees(name: str, column_scene) -> Non
 def _garage_case(shared_data: Path) -> dict[str, object]:
     import cv2
 
-    from anomap.io.calibration import load_intrinsics_file
     from anomap.io.pointcloud import read_point_cloud
+    from anomap.rig.intrinsics import load_intrinsics_file
 
     root = shared_data / "labeling" / "beam_parking_garage"
     cam = load_intrinsics_file(root / "calibration" / "intrinsics" / "F1.json")

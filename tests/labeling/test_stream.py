@@ -13,14 +13,14 @@ import numpy as np
 import pytest
 
 from anomap.core.camera import PinholeCamera
+from anomap.core.recording import Message, TopicInfo
 from anomap.core.records import ImageRecord
 from anomap.core.trajectory import Trajectory
 from anomap.errors import CalibrationError, DataQualityWarning, DecodeError, InputError
-from anomap.io.recording.base import Message, TopicInfo
-from anomap.io.rig_resolution import RigResolution, SensorResolution
 from anomap.labeling.config import KeyframeConfig, LabelingConfig
 from anomap.labeling.stream import label_stream
 from anomap.labeling.values import image_values, thermal_celsius
+from anomap.rig.resolution import RigResolution, SensorResolution
 
 # -- end to end on the simulator ---------------------------------------------------------------
 
@@ -29,10 +29,10 @@ from anomap.labeling.values import image_values, thermal_celsius
 def machine_room(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     """1 s of the machine room (TA-Mapping's lab) seen by the A70 thermal camera at 1/4 size, and
     a map ray-cast from the route and two other places (1-2 cm spacing near the route)."""
-    from anomap.config.loading import load_rig
     from anomap.io.recording import open_recording
-    from anomap.io.rig_resolution import resolve_rig
     from anomap.io.trajectory import read_tum
+    from anomap.rig.model import load_rig
+    from anomap.rig.resolution import resolve_rig
     from anomap.sim.raycast import SceneRaycaster
     from anomap.sim.scenes import get_scene
     from anomap.sim.simulate import SimConfig, simulate

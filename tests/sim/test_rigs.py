@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from anomap.config.rig import Rig
 from anomap.errors import InputError
+from anomap.rig.model import Rig
 from anomap.sim.rigs import (
     SENSOR_KEYS,
     RigConfig,

@@ -9,11 +9,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from anomap.config.rig import Rig
 from anomap.core.records import CameraInfoRecord, ImageRecord, ImuRecord, ScanRecord
 from anomap.errors import InputError
 from anomap.io.recording import open_recording
 from anomap.io.recording.writer import WRITER_FORMATS
+from anomap.rig.model import Rig
 from anomap.sim.sample import (
     EXTRINSICS,
     ROOM_MAX_M,

@@ -23,9 +23,9 @@ from pydantic import Field
 
 from anomap.change.config import ChangeConfig
 from anomap.config.base import StageModel
-from anomap.config.rig import Rig
 from anomap.io.jsonfile import write_json
 from anomap.io.manifest import read_manifest
+from anomap.rig.model import Rig
 
 if TYPE_CHECKING:
     from anomap.change.extract import ObjectData
@@ -204,7 +204,7 @@ def compare_with_baselines(
 def _is_capture_recording(inspection: _Inspection) -> bool:
     """Whether change.capture can read the recording: a depth and a thermal camera."""
     from anomap.io.recording import open_recording
-    from anomap.io.rig_resolution import resolve_rig
+    from anomap.rig.resolution import resolve_rig
 
     kinds = {s.kind for s in inspection.rig.sensors.values()}
     if not {"depth", "thermal"} <= kinds:
@@ -287,7 +287,7 @@ def _object_changes(
     from anomap.change.extract import sample_features
     from anomap.change.features import density_corrected, subsample
     from anomap.change.model import decide, load_model
-    from anomap.config.loading import load_rig
+    from anomap.rig.model import load_rig
 
     inspections = [
         _inspection(Path(m["recording"]), load_rig(out_b / "rig.yaml")) for out_b, m in baselines

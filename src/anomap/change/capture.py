@@ -32,7 +32,7 @@ from anomap.core.camera import CameraModel
 from anomap.errors import CalibrationError, InputError, MappingError
 
 if TYPE_CHECKING:
-    from anomap.config.rig import Rig
+    from anomap.rig.model import Rig
 
 FloatArray = NDArray[np.float64]
 MaskSource = Literal["none", "truth"]
@@ -277,7 +277,7 @@ def load_captures(
     places); otherwise it is refused. Raises InputError / CalibrationError on what cannot be
     used.
     """
-    from anomap.config.loading import load_rig
+    from anomap.rig.model import load_rig
 
     recording_path, rig_path, truth = resolve_inspection(inspection)
     if masks == "truth" and truth is None:
@@ -309,10 +309,10 @@ def read_captures(
     from anomap.core.records import ImageRecord, ScalarRecord, TransformRecord
     from anomap.core.trajectory import interpolate_poses
     from anomap.io.recording import open_recording
-    from anomap.io.rig_resolution import resolve_rig
     from anomap.labeling.values import image_values, rgb_colors
     from anomap.mapping.recorded_poses import recorded_trajectory
     from anomap.mapping.rgbd_odometry import depth_to_meters
+    from anomap.rig.resolution import resolve_rig
 
     cfg = config or CaptureConfig()
     if masks == "truth" and truth is None:

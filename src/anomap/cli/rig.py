@@ -24,8 +24,8 @@ def init(
     """Write a draft rig from the topics, types and encodings RECORDING holds."""
     from anomap.errors import InputError
     from anomap.io.recording import open_recording
-    from anomap.io.rig_draft import draft_rig
     from anomap.io.yamlfile import save_yaml
+    from anomap.rig.draft import draft_rig
 
     guard_output(out, inputs=[recording], folder=False, what="rig file")
     if out.exists() and not force:

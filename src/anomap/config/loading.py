@@ -11,10 +11,9 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 import yaml
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, Tag, ValidationError
 
-from anomap.config.rig import Rig
-from anomap.errors import InputError, RigError
+from anomap.errors import InputError
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -44,15 +43,34 @@ def _innermost_model(annotation: Any) -> Any:
     return None
 
 
-def _without_union_tags(loc: tuple[str | int, ...]) -> tuple[str | int, ...]:
-    """Drop the discriminator tags pydantic puts in paths (``intrinsics.fov.width``)."""
-    from anomap.config.rig import INTRINSICS_MODELS
+def _union_tags(annotation: Any) -> frozenset[str]:
+    """The ``Tag`` names of a discriminated union anywhere inside ``annotation``."""
+    tags = {m.tag for m in getattr(annotation, "__metadata__", ()) if isinstance(m, Tag)}
+    for arg in getattr(annotation, "__args__", ()):
+        tags |= _union_tags(arg)
+    return frozenset(tags)
 
-    return tuple(
-        p
-        for i, p in enumerate(loc)
-        if not (i > 0 and p in INTRINSICS_MODELS and loc[i - 1] == "intrinsics")
-    )
+
+def _without_union_tags(
+    model: type[BaseModel], loc: tuple[str | int, ...]
+) -> tuple[str | int, ...]:
+    """Drop the discriminator tags pydantic puts in paths (``intrinsics.fov.width``): the
+    element after a field whose type is a tagged union, when it is one of the tags."""
+    kept: list[str | int] = []
+    current: Any = model
+    tags: frozenset[str] = frozenset()
+    for part in loc:
+        if part in tags:
+            tags = frozenset()
+            continue
+        tags = frozenset()
+        kept.append(part)
+        if isinstance(current, type) and issubclass(current, BaseModel):
+            field = current.model_fields.get(str(part))
+            if field is not None:
+                tags = _union_tags(field.annotation)
+                current = _innermost_model(field.annotation)
+    return tuple(kept)
 
 
 def _suggest(word: str, choices: list[str]) -> str:
@@ -66,7 +84,7 @@ def describe_validation_error(err: ValidationError, *, model: type[BaseModel], s
     # a typo'd key also shows as the right key "missing": report the typo first
     items = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
     for item in items:
-        loc = _without_union_tags(tuple(item["loc"]))
+        loc = _without_union_tags(model, tuple(item["loc"]))
         path = ".".join(str(p) for p in loc)
         kind = item["type"]
         if kind == "extra_forbidden":
@@ -211,21 +229,6 @@ def load_model(model: type[M], data: Any, *, source: str, error: type[InputError
     except ValidationError as err:
         msg = describe_validation_error(err, model=model, source=source)
         raise error(msg) from err
-
-
-def load_rig(path: Path | str) -> Rig:
-    """Read and validate a rig file; ``intrinsics_file`` paths are made relative to it."""
-    path = Path(path)
-    data = read_yaml(path)
-    rig = load_model(Rig, data, source=str(path), error=RigError)
-    sensors = {}
-    for name, sensor in rig.sensors.items():
-        if sensor.intrinsics_file is not None and not sensor.intrinsics_file.is_absolute():
-            sensor = sensor.model_copy(
-                update={"intrinsics_file": (path.parent / sensor.intrinsics_file).resolve()}
-            )
-        sensors[name] = sensor
-    return rig.model_copy(update={"sensors": sensors})
 
 
 def dump_yaml(data: Any, *, header: str | None = None) -> str:

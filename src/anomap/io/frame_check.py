@@ -1,5 +1,5 @@
 """Every image of a stream checked as it arrives: the per-frame form of the checks
-:mod:`anomap.io.rig_resolution` makes on a sensor's first image.
+:mod:`anomap.rig.resolution` makes on a sensor's first image.
 
 A recording can go wrong after its first frame: a driver hiccup puts NaN into one acoustic
 image, a camera restarts at another resolution, a topic switches encoding. Such a frame is
@@ -24,9 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from anomap.config.rig import ENCODINGS_BY_UNITS
 from anomap.core.records import ImageRecord
 from anomap.errors import DataQualityWarning, InputError
+from anomap.rig.model import ENCODINGS_BY_UNITS
 
 
 @dataclass(frozen=True, slots=True)

@@ -14,9 +14,9 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from anomap.config.rig import Rig
 from anomap.io.frame_check import DroppedFrames
 from anomap.io.jsonfile import write_json
+from anomap.rig.model import Rig
 
 #: The inspection manifest's file name and schema.
 MANIFEST_FILE = "inspection.json"

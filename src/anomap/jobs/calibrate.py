@@ -18,7 +18,14 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from anomap.change.calibrate import (
+from anomap.core.records import ImageRecord
+from anomap.errors import CalibrationError, InputError
+from anomap.io.recording import open_recording
+from anomap.io.yamlfile import save_yaml
+from anomap.labeling.values import thermal_celsius
+from anomap.rig.model import load_rig
+from anomap.rig.resolution import resolve_rig
+from anomap.rig.thermal_offset import (
     FloatArray,
     OffsetFit,
     Polarity,
@@ -30,13 +37,6 @@ from anomap.change.calibrate import (
     target_blob,
     undistorted_pixels,
 )
-from anomap.config.loading import load_rig
-from anomap.core.records import ImageRecord
-from anomap.errors import CalibrationError, InputError
-from anomap.io.recording import open_recording
-from anomap.io.rig_resolution import resolve_rig
-from anomap.io.yamlfile import save_yaml
-from anomap.labeling.values import thermal_celsius
 
 __all__ = [
     "CalibrateResult",

@@ -12,9 +12,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from anomap.config.loading import load_model
+from anomap.core.recording import ProgressCallback
 from anomap.errors import InputError
 from anomap.io.jsonfile import write_json
-from anomap.io.recording.base import ProgressCallback
 from anomap.jobs.info import RecordingReport, describe_path
 from anomap.jobs.inspect import InspectProgress, run_inspection
 

@@ -10,15 +10,15 @@ from typing import Any
 
 import numpy as np
 
-from anomap.config.loading import load_rig
 from anomap.core.pointcloud import PointCloud
+from anomap.core.recording import ProgressCallback
 from anomap.core.transforms import translation_quat_from_T
 from anomap.errors import DamagedRecordingWarning
 from anomap.io.pointcloud import POINT_CLOUD_FORMATS, read_point_cloud
 from anomap.io.recording import open_recording
-from anomap.io.recording.base import ProgressCallback
 from anomap.io.recording.summary import RecordingSummary, summarize_recording
-from anomap.io.rig_resolution import RigResolution, SensorResolution, resolve_rig
+from anomap.rig.model import load_rig
+from anomap.rig.resolution import RigResolution, SensorResolution, resolve_rig
 
 
 def _camera_text(sensor: SensorResolution) -> tuple[str | None, dict[str, Any] | None]:

@@ -27,21 +27,21 @@ from pydantic import Field
 
 from anomap.change.against_baselines import ChangeInspectConfig, ChangeOutcome
 from anomap.config.base import StageModel
-from anomap.config.rig import Rig
 from anomap.core.camera import CameraModel
 from anomap.core.pointcloud import PointCloud
+from anomap.core.recording import Recording
 from anomap.core.records import ImageRecord
 from anomap.core.timing import StepClock
 from anomap.core.trajectory import Trajectory
 from anomap.errors import InputError
 from anomap.fusion.config import FusionConfig
 from anomap.io.frame_check import DroppedFrames
-from anomap.io.recording.base import Recording
-from anomap.io.rig_resolution import RigResolution, SensorResolution
 from anomap.jobs.map import MappingResult, run_mapping
 from anomap.labeling.config import KeyframeConfig, LabelingConfig, ProjectionConfig
 from anomap.mapping.config import MapJobConfig
 from anomap.quantify.config import QuantifyConfig
+from anomap.rig.model import Rig
+from anomap.rig.resolution import RigResolution, SensorResolution
 
 if TYPE_CHECKING:
     from anomap.fusion.findings import FusionResult
@@ -331,10 +331,10 @@ def run_inspection(
 ) -> InspectionResult:
     """Inspect a recording (see the module doc)."""
     from anomap.change.against_baselines import baseline_sources, compare_with_baselines
-    from anomap.config.loading import load_rig
     from anomap.io.atomic import staged_output_dir
     from anomap.io.recording import open_recording
-    from anomap.io.rig_resolution import resolve_rig
+    from anomap.rig.model import load_rig
+    from anomap.rig.resolution import resolve_rig
 
     started = time.perf_counter()
     cfg = config or InspectConfig()
@@ -502,7 +502,7 @@ def _label_recording(
 ) -> Labels | None:
     """:func:`_label` on a recording of its own (a worker process opens it again)."""
     from anomap.io.recording import open_recording
-    from anomap.io.rig_resolution import resolve_rig
+    from anomap.rig.resolution import resolve_rig
 
     with open_recording(recording_path) as recording:
         resolution = resolve_rig(recording, rig)

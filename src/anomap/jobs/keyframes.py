@@ -25,13 +25,11 @@ from typing import Any
 
 import numpy as np
 
-from anomap.config.loading import load_rig
 from anomap.core.records import ImageRecord
 from anomap.core.trajectory import Trajectory, interpolate_poses
 from anomap.errors import InputError
 from anomap.io.atomic import staged_output_dir
 from anomap.io.recording import open_recording
-from anomap.io.rig_resolution import resolve_rig
 from anomap.io.thermal.export import write_png
 from anomap.io.thermal.palette import temperature_to_palette
 from anomap.io.trajectory import read_tum, write_tum
@@ -39,6 +37,8 @@ from anomap.io.yamlfile import save_yaml
 from anomap.labeling.config import KeyframeConfig
 from anomap.labeling.keyframes import AUTHORS_EXAMPLE, select_keyframes_config
 from anomap.labeling.values import image_values
+from anomap.rig.model import load_rig
+from anomap.rig.resolution import resolve_rig
 
 #: ``(images done, images in the topic or None)``.
 KeyframeProgress = Callable[[int, int | None], None]

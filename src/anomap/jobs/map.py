@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from anomap.config.rig import Rig
 from anomap.core.pointcloud import PointCloud
+from anomap.core.recording import Recording
 from anomap.core.records import ImageRecord, ImuRecord, ScanRecord
 from anomap.core.timing import StepClock
 from anomap.core.trajectory import Trajectory, interpolate_poses
@@ -35,10 +35,10 @@ from anomap.core.transforms import invert_T
 from anomap.errors import CalibrationError, InputError, MappingError, RigError
 from anomap.io.frame_check import DroppedFrames, FrameSpec, frame_problem
 from anomap.io.jsonfile import write_json
-from anomap.io.recording.base import Recording
-from anomap.io.rig_resolution import RigResolution, SensorResolution
 from anomap.mapping.config import MapJobConfig
 from anomap.mapping.keyframes import Keyframe
+from anomap.rig.model import Rig
+from anomap.rig.resolution import RigResolution, SensorResolution
 
 FloatArray = NDArray[np.float64]
 
@@ -237,8 +237,8 @@ def _read_truth(truth_path: Path | str | None) -> Trajectory | None:
 def _resolve(
     recording: Recording, rig: Rig | Path | str, progress: MappingProgress | None
 ) -> RigResolution:
-    from anomap.config.loading import load_rig
-    from anomap.io.rig_resolution import resolve_rig
+    from anomap.rig.model import load_rig
+    from anomap.rig.resolution import resolve_rig
 
     rig_model = rig if isinstance(rig, Rig) else load_rig(rig)
     report = None if progress is None else (lambda d, t: progress("rig", d, t))

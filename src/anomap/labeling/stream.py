@@ -26,14 +26,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from anomap.config.rig import UNITS_BY_KIND
+from anomap.core.recording import Recording
 from anomap.core.records import ImageRecord
 from anomap.core.trajectory import Trajectory, interpolate_poses
 from anomap.core.transforms import invert_T, rotation_angle_deg
 from anomap.errors import CalibrationError, DataQualityWarning, InputError
 from anomap.io.frame_check import DroppedFrames, FrameSpec, frame_problem
-from anomap.io.recording.base import Recording
-from anomap.io.rig_resolution import RigResolution, SensorResolution
 from anomap.labeling.config import LabelingConfig
 from anomap.labeling.fusion import (
     ClassAccumulator,
@@ -45,6 +43,8 @@ from anomap.labeling.fusion import (
 )
 from anomap.labeling.project import Projection, project_image_to_points, sample_image
 from anomap.labeling.values import LABEL_KINDS, image_values
+from anomap.rig.model import UNITS_BY_KIND
+from anomap.rig.resolution import RigResolution, SensorResolution
 
 #: ``(frames done, frames in the topic or None)``.
 LabelingProgress = Callable[[int, int | None], None]

@@ -1,6 +1,6 @@
 """What a pixel means: images of each sensor kind turned into the values transferred to the map.
 
-Thermal images become °C per the rig's ``units`` (config/rig.py ``UNITS_BY_KIND``):
+Thermal images become °C per the rig's ``units`` (rig/model.py ``UNITS_BY_KIND``):
 ``centikelvin`` (16UC1/mono16, K x 100: FLIR Lepton's TLinear, the simulator), ``kelvin`` and
 ``celsius`` (32FC1/64FC1). Acoustic images are SPL in dB (32FC1/64FC1). Colour images become RGB
 uint8 whatever their channel order. Pixels that carry no measurement (0 in a centikelvin image,

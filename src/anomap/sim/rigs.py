@@ -44,11 +44,11 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
-from anomap.config.rig import Rig, Sensor
 from anomap.core.camera import PinholeCamera
 from anomap.core.records import CameraInfoRecord, TransformRecord, TransformsRecord
 from anomap.errors import InputError
 from anomap.io.recording.encode import LayoutName
+from anomap.rig.model import Rig, Sensor
 
 FloatArray = NDArray[np.float64]
 

@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from anomap.core.pointcloud import PointCloud
+from anomap.core.recording import RecordingFormat
 from anomap.core.records import (
     CameraInfoRecord,
     ImageRecord,
@@ -44,7 +45,6 @@ from anomap.core.records import (
 )
 from anomap.core.transforms import R_to_quat_xyzw
 from anomap.errors import InputError
-from anomap.io.recording.base import RecordingFormat
 from anomap.io.recording.encode import (
     CAMERA_INFO,
     IMAGE,

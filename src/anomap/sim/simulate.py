@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from anomap.core.recording import ProgressCallback, RecordingFormat
 from anomap.core.records import (
     ImageRecord,
     ImuRecord,
@@ -52,7 +53,6 @@ from anomap.core.records import (
     TransformsRecord,
 )
 from anomap.errors import InputError
-from anomap.io.recording.base import ProgressCallback, RecordingFormat
 from anomap.sim.platforms import PLATFORM_NAMES, Platform, PlatformConfig, PlatformName
 from anomap.sim.rigs import (
     BASE_FRAME,

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pytest
 
+from anomap.core.recording import Recording
 from anomap.core.records import ImageRecord, ScalarRecord, ScanRecord, TransformsRecord
 from anomap.errors import (
     DamagedRecordingWarning,
@@ -24,7 +25,6 @@ from anomap.errors import (
     RecordingError,
 )
 from anomap.io.recording import rosbag as rosbag_module
-from anomap.io.recording.base import Recording
 from anomap.io.recording.rosbag import RosbagRecording
 
 if TYPE_CHECKING:

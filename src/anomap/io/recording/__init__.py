@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from anomap.io.recording.base import (
+from anomap.core.recording import (
     Damage,
     Message,
     ProgressCallback,

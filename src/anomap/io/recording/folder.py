@@ -3,7 +3,7 @@
 A folder recording is what a user can make without ROS: LiDAR sweeps as ``<stamp_ns>.ply``,
 images as ``<stamp_ns>.png``/``.tiff``, IMU and ambient readings as CSV, odometry as TUM, and the
 calibration in YAML. The layout is documented for users in ``docs/folder-format.md``;
-:class:`FolderRecording` reads it through the same :class:`~anomap.io.recording.base.Recording`
+:class:`FolderRecording` reads it through the same :class:`~anomap.core.recording.Recording`
 protocol as a bag, and :class:`FolderWriter` (``open_writer(path, format="folder")``) writes it.
 
 Topics: each sensor of ``recording.yaml`` is one topic (``topic:``, default ``/<sensor>``).
@@ -34,6 +34,14 @@ import yaml
 from numpy.typing import NDArray
 
 from anomap.config.loading import parse_yaml, yaml_error_text
+from anomap.core.recording import (
+    Damage,
+    Message,
+    ProgressCallback,
+    RecordingFormat,
+    StampEntry,
+    TopicInfo,
+)
 from anomap.core.records import (
     CameraInfoRecord,
     ImageRecord,
@@ -53,14 +61,6 @@ from anomap.errors import (
     InputError,
     RecordingError,
     warn_once,
-)
-from anomap.io.recording.base import (
-    Damage,
-    Message,
-    ProgressCallback,
-    RecordingFormat,
-    StampEntry,
-    TopicInfo,
 )
 from anomap.io.recording.encode import (
     CAMERA_INFO,

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from anomap.core.recording import RecordingFormat
 from anomap.errors import FormatError, RecordingError
 from anomap.inputs import check_input_file
-from anomap.io.recording.base import RecordingFormat
 
 READABLE_FORMATS = (
     "ROS 1 .bag, ROS 2 bag folder (metadata.yaml with .db3 or .mcap), a single .mcap or .db3 "

@@ -1,11 +1,11 @@
-"""ROS 1 and ROS 2 bags (sqlite3, mcap) as a streamed :class:`~anomap.io.recording.base.Recording`.
+"""ROS 1 and ROS 2 bags (sqlite3, mcap) as a streamed :class:`~anomap.core.recording.Recording`.
 
 Intact bags are read through rosbags' readers (ROS 1 ``.bag``; a ROS 2 folder with
 ``metadata.yaml``; a bare ``.db3``/``.mcap`` file, or a folder of them whose metadata.yaml is
 lost). Damaged bags — a partial copy, a recorder that was killed — are read front to back by
 linear scanners (:mod:`anomap.io.recording.ros1scan` for ROS 1, and this module's MCAP and
 SQLite scanners), which keep every complete message before the damage, then record a
-:class:`~anomap.io.recording.base.Damage` and warn once.
+:class:`~anomap.core.recording.Damage` and warn once.
 
 Nothing here writes to the input: files are opened ``rb``, SQLite read-only and immutable.
 """
@@ -26,6 +26,14 @@ from dataclasses import dataclass
 from pathlib import Path, PurePath
 from typing import Any, Literal, NamedTuple, Protocol
 
+from anomap.core.recording import (
+    Damage,
+    Message,
+    ProgressCallback,
+    RecordingFormat,
+    StampEntry,
+    TopicInfo,
+)
 from anomap.errors import (
     DamagedRecordingWarning,
     DataQualityWarning,
@@ -34,14 +42,6 @@ from anomap.errors import (
     InputError,
     RecordingError,
     warn_once,
-)
-from anomap.io.recording.base import (
-    Damage,
-    Message,
-    ProgressCallback,
-    RecordingFormat,
-    StampEntry,
-    TopicInfo,
 )
 from anomap.io.recording.decode import DECODERS, decode_message, is_supported
 from anomap.io.recording.formats import detect_format

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from anomap.io.recording.base import Damage, ProgressCallback, Recording, RecordingFormat
+from anomap.core.recording import Damage, ProgressCallback, Recording, RecordingFormat
 
 #: A sensor stamp this much earlier than the previous one of the same topic is a time jump.
 BACKWARD_JUMP_NS = 0

@@ -21,9 +21,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from anomap.core.recording import RecordingFormat
 from anomap.core.records import SensorRecord
 from anomap.errors import InputError
-from anomap.io.recording.base import RecordingFormat
 from anomap.io.recording.encode import (
     RosVersion,
     encode_record,

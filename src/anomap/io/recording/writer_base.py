@@ -11,10 +11,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from anomap.core.recording import RecordingFormat
 from anomap.core.records import SensorRecord
 from anomap.errors import InputError
 from anomap.io.atomic import StagedOutputDir
-from anomap.io.recording.base import RecordingFormat
 from anomap.io.recording.encode import LayoutName, PointLayout, check_msgtype
 
 if TYPE_CHECKING:

@@ -8,14 +8,14 @@ import math
 import numpy as np
 import pytest
 
-from anomap.change.calibrate import (
+from anomap.errors import CalibrationError
+from anomap.rig.thermal_offset import (
     estimate_offset,
     fit_baseline_and_offset,
     ideal_thermal_pixels,
     map_color_to_thermal,
     target_blob,
 )
-from anomap.errors import CalibrationError
 
 K_C = np.array([[685.0, 0.0, 480.0], [0.0, 685.0, 270.0], [0.0, 0.0, 1.0]])
 K_T = np.array([[147.0, 0.0, 80.0], [0.0, 147.0, 60.0], [0.0, 0.0, 1.0]])

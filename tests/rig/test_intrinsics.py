@@ -10,7 +10,7 @@ import pytest
 
 from anomap.core.camera import DoubleSphereCamera, PinholeCamera
 from anomap.errors import CalibrationError
-from anomap.io.calibration import load_intrinsics_file
+from anomap.rig.intrinsics import load_intrinsics_file
 
 KALIBR = """\
 cam0:

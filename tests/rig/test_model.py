@@ -6,9 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from anomap.config.loading import load_rig
-from anomap.config.rig import DoubleSphereIntrinsics, FovIntrinsics, PinholeIntrinsics
 from anomap.errors import InputError, RigError
+from anomap.rig.model import DoubleSphereIntrinsics, FovIntrinsics, PinholeIntrinsics, load_rig
 
 ISSUE_RIG = """\
 base_frame: base_link
