@@ -89,10 +89,9 @@ def _lazy_imports(path: Path) -> list[str]:
         if func.name == "__getattr__" and func in tree.body:
             continue
         for node in ast.walk(func):
-            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("anomap"):
-                found.append(f"{path.relative_to(SRC.parent)}:{node.lineno}")
-            elif isinstance(node, ast.Import) and any(
-                a.name.startswith("anomap") for a in node.names
+            if (isinstance(node, ast.ImportFrom) and (node.module or "").startswith("anomap")) or (
+                isinstance(node, ast.Import)
+                and any(a.name.startswith("anomap") for a in node.names)
             ):
                 found.append(f"{path.relative_to(SRC.parent)}:{node.lineno}")
     return found

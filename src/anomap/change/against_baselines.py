@@ -21,11 +21,26 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field
 
+from anomap.change.associate import vote_evidence
+from anomap.change.capture import read_captures
 from anomap.change.config import ChangeConfig
+from anomap.change.extract import prepare_inspection, sample_features
+from anomap.change.features import density_corrected, subsample
+from anomap.change.model import decide, load_model
+from anomap.change.sitemap import change_map_summary, site_change_map, write_change_map
 from anomap.config.base import StageModel
+from anomap.core.findings import Finding, pca_box
+from anomap.core.pointcloud import PointCloud
+from anomap.core.transforms import invert_T, transform_points
+from anomap.errors import AlignmentError, DataQualityWarning, InputError
+from anomap.inputs import first_repeat
 from anomap.io.jsonfile import write_json
 from anomap.io.manifest import read_manifest
-from anomap.rig.model import Rig
+from anomap.io.pointcloud import read_point_cloud
+from anomap.io.recording import open_recording
+from anomap.mapping.align import align_clouds
+from anomap.rig.model import Rig, load_rig
+from anomap.rig.resolution import resolve_rig
 
 if TYPE_CHECKING:
     from anomap.change.extract import ObjectData
@@ -137,9 +152,6 @@ def baseline_sources(
     """(folder, manifest) of each baseline, checked before anything runs: its manifest, its
     recording where the manifest says, the change model's file; and that no baseline is given
     twice or is an inspection of ``recording`` (the one being inspected)."""
-    from anomap.errors import InputError
-    from anomap.inputs import first_repeat
-
     # a repeated baseline would count twice in the mean over baselines (Eq. 5)
     repeat = first_repeat(cc.baselines)
     if repeat is not None:
@@ -203,9 +215,6 @@ def compare_with_baselines(
 
 def _is_capture_recording(inspection: _Inspection) -> bool:
     """Whether change.capture can read the recording: a depth and a thermal camera."""
-    from anomap.io.recording import open_recording
-    from anomap.rig.resolution import resolve_rig
-
     kinds = {s.kind for s in inspection.rig.sensors.values()}
     if not {"depth", "thermal"} <= kinds:
         return False
@@ -216,8 +225,6 @@ def _is_capture_recording(inspection: _Inspection) -> bool:
 
 
 def _prepare(inspection: _Inspection, cfg: ChangeConfig, name: str) -> Any:
-    from anomap.change.capture import read_captures
-    from anomap.change.extract import prepare_inspection
 
     masks = "truth" if cfg.segmenter.source == "imported" else "none"
     captures = read_captures(
@@ -283,12 +290,6 @@ def _object_changes(
     """Each object of the test inspection against the baselines' (sample_features with its
     object comparisons), decided per object by the rules or the model; the change
     findings."""
-    from anomap.change.associate import vote_evidence
-    from anomap.change.extract import sample_features
-    from anomap.change.features import density_corrected, subsample
-    from anomap.change.model import decide, load_model
-    from anomap.rig.model import load_rig
-
     inspections = [
         _inspection(Path(m["recording"]), load_rig(out_b / "rig.yaml")) for out_b, m in baselines
     ]
@@ -490,8 +491,6 @@ def _change_finding(
     that take its id."""
     from scipy.spatial import cKDTree
 
-    from anomap.core.findings import Finding, pca_box
-
     pts = test.objects[object_id].points
     box = pca_box(pts)
     dist, _ = cKDTree(pts).query(cloud.positions, distance_upper_bound=cc.map_radius_m)
@@ -590,13 +589,6 @@ def _site_change(
     (identity first: maps of one site from recorded poses share a frame; then FPFH + RANSAC).
     A failed alignment skips it with a note."""
     import warnings
-
-    from anomap.change.sitemap import change_map_summary, site_change_map, write_change_map
-    from anomap.core.pointcloud import PointCloud
-    from anomap.core.transforms import invert_T, transform_points
-    from anomap.errors import AlignmentError, DataQualityWarning
-    from anomap.io.pointcloud import read_point_cloud
-    from anomap.mapping.align import align_clouds
 
     ref_path = baseline_out / "map.ply"
     if not ref_path.is_file():

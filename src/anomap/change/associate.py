@@ -20,8 +20,18 @@ from numpy.typing import NDArray
 
 from anomap.change.capture import Capture
 from anomap.change.config import AssociationConfig
+from anomap.change.features import subsample
+from anomap.core.pointcloud import PointCloud
 from anomap.core.transforms import transform_points
 from anomap.errors import AlignmentError
+from anomap.mapping.align import (
+    align_clouds,
+    dbscan_inliers,
+    estimate_normals,
+    icp_point_to_plane,
+    overlap_metrics,
+    voxel_downsample,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -49,8 +59,6 @@ class GlobalCloud:
 def global_cloud(points: FloatArray, config: AssociationConfig) -> GlobalCloud:
     """Thin ``points`` (N, 3) to ``config.global_voxel_m``, drop DBSCAN noise, add normals
     (anomap.mapping.align kernels; once per inspection, so a baseline serves every sample)."""
-    from anomap.mapping.align import dbscan_inliers, estimate_normals, voxel_downsample
-
     v = config.global_voxel_m
     thin = voxel_downsample(points, voxel_m=v) if points.shape[0] else points
     if thin.shape[0] >= config.dbscan_min_points:
@@ -79,10 +87,6 @@ def global_transform(
     the poses, with ``ok`` False and the reason, when its result is not trustworthy (too little
     of the clouds agree after it).
     """
-    from anomap.change.features import subsample
-    from anomap.core.pointcloud import PointCloud
-    from anomap.mapping.align import align_clouds, icp_point_to_plane, overlap_metrics
-
     if config.global_alignment == "poses":
         return GlobalAlignment(np.eye(4), True, 0.0, "poses")
     if min(test.points.shape[0], base.points.shape[0]) < 30:

@@ -29,7 +29,16 @@ from numpy.typing import NDArray
 
 from anomap.change.config import CaptureConfig
 from anomap.core.camera import CameraModel
+from anomap.core.records import ImageRecord, ScalarRecord, TransformRecord
+from anomap.core.trajectory import interpolate_poses
 from anomap.errors import CalibrationError, InputError, MappingError
+from anomap.io.masks import read_instance_id_png
+from anomap.io.recording import open_recording
+from anomap.labeling.values import image_values, rgb_colors
+from anomap.mapping.recorded_poses import recorded_trajectory
+from anomap.mapping.rgbd_odometry import depth_to_meters
+from anomap.rig.model import load_rig
+from anomap.rig.resolution import resolve_rig
 
 if TYPE_CHECKING:
     from anomap.rig.model import Rig
@@ -277,8 +286,6 @@ def load_captures(
     places); otherwise it is refused. Raises InputError / CalibrationError on what cannot be
     used.
     """
-    from anomap.rig.model import load_rig
-
     recording_path, rig_path, truth = resolve_inspection(inspection)
     if masks == "truth" and truth is None:
         msg = f"{inspection} has no truth/ folder; masks='truth' needs a simulated inspection"
@@ -306,14 +313,6 @@ def read_captures(
     :func:`load_captures` reads from an inspection folder, given its parts directly (``anomap
     inspect --baseline`` has the recording and the rig at hand). truth: the simulator's
     ``truth/`` folder (masks ``truth`` needs it); the rest as for :func:`load_captures`."""
-    from anomap.core.records import ImageRecord, ScalarRecord, TransformRecord
-    from anomap.core.trajectory import interpolate_poses
-    from anomap.io.recording import open_recording
-    from anomap.labeling.values import image_values, rgb_colors
-    from anomap.mapping.recorded_poses import recorded_trajectory
-    from anomap.mapping.rgbd_odometry import depth_to_meters
-    from anomap.rig.resolution import resolve_rig
-
     cfg = config or CaptureConfig()
     if masks == "truth" and truth is None:
         msg = f"{recording_path} has no truth/ folder; masks='truth' needs a simulated inspection"
@@ -462,7 +461,6 @@ def _truth_labels(truth: Path) -> dict[int, str]:
 def _truth_mask(
     truth: Path, sensor: str, stamp_ns: int, shape: tuple[int, ...]
 ) -> NDArray[np.int32]:
-    from anomap.io.masks import read_instance_id_png
 
     path = truth / "masks" / sensor / f"{stamp_ns}.png"
     if not path.is_file():

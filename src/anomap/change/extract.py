@@ -62,6 +62,7 @@ from anomap.core.air import wet_bulb_c
 from anomap.core.transforms import transform_points
 from anomap.errors import InputError
 from anomap.io.jsonfile import write_json
+from anomap.mapping.align import estimate_normals, voxel_downsample
 
 FloatArray = NDArray[np.float64]
 
@@ -132,8 +133,6 @@ class ObjectData:
         neighbours within ``radius_m``; kept). Needed only for baseline objects: the plane
         distance is measured from the test onto a baseline."""
         if self._normals is None:
-            from anomap.mapping.align import estimate_normals
-
             self._normals = estimate_normals(self.points, radius_m=radius_m, max_nn=8)
         return self._normals
 
@@ -235,8 +234,6 @@ def prepare_inspection(
 ) -> PreparedInspection:
     """Segment the captures and fuse each object over them (see the module docstring)."""
     from scipy import ndimage
-
-    from anomap.mapping.align import voxel_downsample
 
     cfg = config or ChangeConfig()
     fc = cfg.features

@@ -34,9 +34,11 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from anomap import __version__
 from anomap.change.config import ClassifierConfig, FeatureConfig
 from anomap.change.features import FeatureVector
 from anomap.errors import FormatError, InputError
+from anomap.io.atomic import atomic_path
 from anomap.io.jsonfile import write_json
 
 FloatArray = NDArray[np.float64]
@@ -168,7 +170,6 @@ def train_model(
             warnings.simplefilter("ignore", ConvergenceWarning)
             est.fit(x[:, cols], yk)
         estimators[name] = est
-    from anomap import __version__
 
     meta = {
         "n_samples": int(x.shape[0]),
@@ -185,8 +186,6 @@ def train_model(
 def save_model(model: FaultModel, path: Path | str) -> tuple[Path, Path]:
     """Write the estimators (joblib) to ``path`` and the sidecar ``<path>.json``, atomically."""
     import joblib
-
-    from anomap.io.atomic import atomic_path
 
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)

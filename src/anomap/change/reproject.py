@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 
 from anomap.change.config import FeatureConfig
 from anomap.core.transforms import transform_points
+from anomap.mapping.quality import fit_plane
 
 FloatArray = NDArray[np.float64]
 K = TypeVar("K")
@@ -136,8 +137,6 @@ def object_planes(
     Ours, for :func:`view_grid`: the L515 returns almost nothing from a ceiling tile seen
     more than ~78 degrees off its normal (2-5 of ~450 view pixels in the plenum), but the
     thermal camera sees it."""
-    from anomap.mapping.quality import fit_plane
-
     out: dict[int, Plane] = {}
 
     def fit(p: FloatArray) -> Plane | None:

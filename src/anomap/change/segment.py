@@ -22,8 +22,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from anomap.change.capture import Capture
+from anomap.change.capture import Capture, sample_onto_depth
 from anomap.change.config import SegmenterConfig
+from anomap.detect.onnx import OnnxSegmenter
 from anomap.errors import InputError
 
 IntMask = NDArray[np.int32]
@@ -160,8 +161,6 @@ def result_on_depth(result: Any, capture: Capture) -> tuple[IntMask, dict[int, s
     3D point projects to (nearest; pixels without a return use the nearest return's depth,
     capture.sample_onto_depth); an instance is named by its class. A semantic model's result
     (classes, no instances) gives one instance per connected region of a class."""
-    from anomap.change.capture import sample_onto_depth
-
     if capture.rgb_camera is None or capture.T_map_rgb is None:
         msg = "the capture has no colour camera: an ONNX segmenter needs the colour images"
         raise InputError(msg)
@@ -208,8 +207,6 @@ _ONNX: dict[str, Any] = {}
 def _onnx_segmenter(model_yaml: Any) -> Any:
     """The ONNX segmenter of a model yaml, loaded once per process."""
     from pathlib import Path
-
-    from anomap.detect.onnx import OnnxSegmenter
 
     key = str(Path(model_yaml).resolve())
     if key not in _ONNX:

@@ -39,6 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from anomap.core.pointcloud import PointCloud
 from anomap.errors import InputError
+from anomap.io.pointcloud import write_point_cloud
 
 FloatArray = NDArray[np.float64]
 
@@ -255,8 +256,6 @@ def change_map_summary(cloud: PointCloud) -> dict[str, Any]:
 
 def write_change_map(path: Path | str, cloud: PointCloud) -> Path:
     """Write a change map as binary PLY (scalar fields CloudCompare shows as scalar fields)."""
-    from anomap.io.pointcloud import write_point_cloud
-
     return write_point_cloud(path, cloud)
 
 

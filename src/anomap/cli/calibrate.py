@@ -47,20 +47,10 @@ def calibrate_thermal_offset(
 ) -> None:
     """Estimate the thermal–colour pixel offset C (STF-Inspector Eq. 1–3) from a heated target
     seen by both cameras, and write it to OUT."""
-    from anomap.errors import InputError
-    from anomap.jobs.calibrate import run_calibrate
+    from anomap.jobs.calibrate import parse_baseline, run_calibrate
 
     guard_output(out, inputs=[recording, rig], folder=False, what="offset file")
-    L = None
-    if baseline is not None:
-        try:
-            L = [finite_float(x) for x in baseline.split(",")]
-        except (ValueError, typer.BadParameter) as err:
-            msg = f"--baseline must be two numbers in m, e.g. 0.06,0, got {baseline!r}"
-            raise InputError(msg) from err
-        if len(L) != 2:
-            msg = f"--baseline must be two numbers in m, e.g. 0.06,0, got {baseline!r}"
-            raise InputError(msg)
+    L = parse_baseline(baseline)
     with progress_bar("reading the target captures") as progress:
         result = run_calibrate(
             recording,

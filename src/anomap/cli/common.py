@@ -6,7 +6,7 @@ import contextlib
 import math
 import sys
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
@@ -165,3 +165,12 @@ def guard_output(
         return
     check_output(out, inputs=inputs, folder=folder, what=what)
     announce_output(out, resumable=resumable)
+
+
+def guard_outputs(outputs: Mapping[str, Path | None], *, inputs: Iterable[Path | None]) -> None:
+    """:func:`guard_output` for several files written by one command (``outputs``: what each
+    is -> its path): each refused where it is an input or another of the outputs."""
+    given = list(inputs)
+    for what, path in outputs.items():
+        others = [p for p in outputs.values() if p is not path]
+        guard_output(path, inputs=[*given, *others], folder=False, what=what)

@@ -13,6 +13,8 @@ import typer
 from anomap.cli import align as align_cmd
 from anomap.cli import calibrate as calibrate_cmd
 from anomap.cli import change as change_cmd
+from anomap.cli import change_dataset as change_dataset_cmd
+from anomap.cli import change_sitemap as change_sitemap_cmd
 from anomap.cli import demo as demo_cmd
 from anomap.cli import history as history_cmd
 from anomap.cli import info as info_cmd
@@ -50,6 +52,8 @@ app.command("repeat")(repeat_cmd.repeat)
 app.command("history")(history_cmd.history)
 app.add_typer(rig_cmd.app, name="rig")
 app.add_typer(change_cmd.app, name="change")
+change_cmd.app.command("dataset")(change_dataset_cmd.dataset)
+change_cmd.app.command("sitemap")(change_sitemap_cmd.sitemap)
 app.add_typer(calibrate_cmd.app, name="calibrate")
 app.command("thermal")(thermal_cmd.thermal)
 app.command("keyframes")(keyframes_cmd.keyframes)

@@ -8,7 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
-from anomap.cli.common import finite_float, guard_output
+from anomap.cli.common import finite_float, guard_outputs
 
 _HELP = {
     "file": "FLIR radiometric JPEG or .fff, 16-bit TLinear PNG/TIFF (centikelvin), float TIFF, "
@@ -63,22 +63,17 @@ def thermal(
 ) -> None:
     """Convert FILE to temperatures in °C and print its size, min/mean/max and camera;
     FLIR files use their own emissivity, distance, humidity etc. unless given here."""
-    from anomap.io.thermal import ThermalOverrides
-    from anomap.jobs.thermal import run_thermal
+    from anomap.jobs.thermal import ThermalOverrides, run_thermal
 
     outputs = {"temperature image": out, "defects file": defects, "overlay": overlay}
-    for what, path in outputs.items():
-        others = [p for p in outputs.values() if p is not path]
-        guard_output(path, inputs=[file, visible, homography, *others], folder=False, what=what)
-    overrides = ThermalOverrides(
-        emissivity=emissivity, reflected_temp_c=reflected_temp_c, distance_m=distance_m,
-        relative_humidity_pct=humidity, atmospheric_temp_c=atmospheric_temp_c,
-        window_temp_c=window_temp_c, window_transmission=window_transmission,
-        palette=palette, t_min_c=t_min_c, t_max_c=t_max_c,
-        float_units="kelvin" if kelvin else "celsius",
-    )  # fmt: skip
+    guard_outputs(outputs, inputs=[file, visible, homography])
     result = run_thermal(
-        file, overrides=overrides, out=out, defects=defects, overlay=overlay,
-        visible=visible, homography=homography,
+        file, out=out, defects=defects, overlay=overlay, visible=visible, homography=homography,
+        overrides=ThermalOverrides(
+            emissivity=emissivity, reflected_temp_c=reflected_temp_c, distance_m=distance_m,
+            relative_humidity_pct=humidity, atmospheric_temp_c=atmospheric_temp_c,
+            window_temp_c=window_temp_c, window_transmission=window_transmission, palette=palette,
+            t_min_c=t_min_c, t_max_c=t_max_c, float_units="kelvin" if kelvin else "celsius",
+        ),
     )  # fmt: skip
     sys.stdout.write(result.text())

@@ -14,6 +14,7 @@ import yaml
 from pydantic import BaseModel, Tag, ValidationError
 
 from anomap.errors import InputError
+from anomap.inputs import MAX_YAML_BYTES, check_input_file
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -200,8 +201,6 @@ def read_yaml(path: Path, *, max_bytes: int | None = None) -> Any:
 
     A file larger than ``max_bytes`` (None: :data:`anomap.inputs.MAX_YAML_BYTES`, 4 MiB) or not
     a regular file (a device, a FIFO) is refused before it is read."""
-    from anomap.inputs import MAX_YAML_BYTES, check_input_file
-
     if not path.exists():
         msg = f"{path} does not exist; check the path"
         raise InputError(msg)

@@ -21,6 +21,8 @@ import os
 from collections.abc import Callable
 from typing import Any, TypeVar
 
+from anomap.errors import AnomapWarning, warn_once
+
 _T = TypeVar("_T")
 
 
@@ -101,8 +103,6 @@ def _reemit(caught: _Caught) -> None:
     :func:`~anomap.errors.warn_once` warning through warn_once again (said once, with the
     caller's own)."""
     import warnings
-
-    from anomap.errors import AnomapWarning, warn_once
 
     for message, category, filename, lineno in caught:
         key = getattr(message, "once_key", "")

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from anomap.config.loading import load_model, read_yaml
 from anomap.core.segmentation import BACKGROUND, MaskWindow, SegmentationResult
 from anomap.errors import FormatError, InputError
 
@@ -122,8 +123,6 @@ class OnnxModelSpec(BaseModel):
 
 def load_model_spec(path: Path | str) -> tuple[OnnxModelSpec, Path]:
     """The spec of a model yaml and the model file's resolved path (InputError when missing)."""
-    from anomap.config.loading import load_model, read_yaml
-
     yaml_path = Path(path)
     spec = load_model(OnnxModelSpec, read_yaml(yaml_path), source=str(yaml_path), error=InputError)
     model_path = spec.model if spec.model.is_absolute() else yaml_path.parent / spec.model

@@ -33,6 +33,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from anomap.core.records import ImageRecord
 from anomap.core.segmentation import BACKGROUND, IntImage, MaskWindow, SegmentationResult
+from anomap.detect import thermal
+from anomap.detect.cracks import detect_cracks
+from anomap.detect.onnx import OnnxSegmenter
+from anomap.detect.spalls import segment_spalls
 from anomap.errors import InputError
 
 #: Re-exported: the record every segmenter returns lives in core (io.masks makes it too).
@@ -94,8 +98,6 @@ def components_result(labels: ArrayLike, class_name: str) -> SegmentationResult:
 
 
 def _onnx(*, model_yaml: str | Path | None = None, name: str | None = None) -> Segmenter:
-    from anomap.detect.onnx import OnnxSegmenter
-
     if model_yaml is None:
         msg = "the onnx segmenter needs model_yaml=<the model's yaml> (docs/models-and-masks.md)"
         raise InputError(msg)
@@ -104,7 +106,6 @@ def _onnx(*, model_yaml: str | Path | None = None, name: str | None = None) -> S
 
 def _cracks(**options: Any) -> Segmenter:
     """Classical crack detector (detect/cracks.py) on (H, W, 3) RGB; options: detect_cracks'."""
-    from anomap.detect.cracks import detect_cracks
 
     def run(image: NDArray[Any]) -> SegmentationResult:
         return components_result(detect_cracks(image, **options).labels, "crack")
@@ -114,7 +115,6 @@ def _cracks(**options: Any) -> Segmenter:
 
 def _spalls(**options: Any) -> Segmenter:
     """Spall / discolouration detector (detect/spalls.py) on RGB; options: segment_spalls'."""
-    from anomap.detect.spalls import segment_spalls
 
     def run(image: NDArray[Any]) -> SegmentationResult:
         return components_result(segment_spalls(image, **options).labels, "spall")
@@ -125,8 +125,6 @@ def _spalls(**options: Any) -> Segmenter:
 def _thermal(method: Literal["defects", "spots"], options: dict[str, Any]) -> Segmenter:
     """Thermal defects (IR-SfM) or hot/cold spots (detect/thermal.py) on (H, W) °C images;
     each defect one instance of class ``hot`` (1) or ``cold`` (2)."""
-    from anomap.detect import thermal
-
     find = thermal.segment_thermal_defects if method == "defects" else thermal.hot_cold_spots
     names = (BACKGROUND, "hot", "cold")
 

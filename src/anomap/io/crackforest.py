@@ -25,7 +25,7 @@ import numpy as np
 
 from anomap.errors import FormatError, InputError
 from anomap.inputs import check_input_file
-from anomap.io.images import max_image_pixels
+from anomap.io.images import max_image_pixels, read_image_file
 
 _REQUIRED_HEADER = ("width", "height")
 
@@ -148,8 +148,6 @@ def read_groundtruth_mat(path: Path | str) -> np.ndarray:
 def read_image_rgb(path: Path | str) -> np.ndarray:
     """(H, W, 3) uint8 RGB image read with OpenCV; InputError when it cannot be decoded."""
     import cv2
-
-    from anomap.io.images import read_image_file
 
     bgr = read_image_file(
         path, flags=cv2.IMREAD_COLOR, error=InputError, hint="is it a CrackForest image/*.jpg?"

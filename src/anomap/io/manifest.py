@@ -10,12 +10,17 @@ can find its recording, rig and time.
 
 from __future__ import annotations
 
+import datetime as dt
+import json
 import shutil
 from pathlib import Path
 from typing import Any
 
+from anomap import __version__
+from anomap.errors import InputError
 from anomap.io.frame_check import DroppedFrames
 from anomap.io.jsonfile import write_json
+from anomap.io.yamlfile import save_yaml
 from anomap.rig.model import Rig
 
 #: The inspection manifest's file name and schema.
@@ -40,11 +45,6 @@ def write_manifest(
     the recording's first and last pose stamps (0 when none); duration_s: the recording's
     duration; findings: how many the inspection found; dropped_frames: the run's unusable
     images, if any."""
-    import datetime as dt
-
-    from anomap import __version__
-    from anomap.io.yamlfile import save_yaml
-
     rig_path = None
     if isinstance(rig, Rig):
         save_yaml(
@@ -74,10 +74,6 @@ def write_manifest(
 def read_manifest(out_dir: Path | str, *, option: str = "--baseline") -> dict[str, Any]:
     """The inspection.json of an ``anomap inspect`` output folder, its recording checked to
     exist. Raises InputError naming what is missing."""
-    import json
-
-    from anomap.errors import InputError
-
     folder = Path(out_dir)
     path = folder / MANIFEST_FILE
     if not path.is_file():

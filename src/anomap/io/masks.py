@@ -33,7 +33,9 @@ from numpy.typing import NDArray
 
 from anomap.core.segmentation import BACKGROUND, MaskWindow, SegmentationResult
 from anomap.errors import FormatError, InputError
+from anomap.inputs import read_input_bytes
 from anomap.io.atomic import atomic_path, atomic_write_text
+from anomap.io.images import check_image_header, read_image_file
 
 PngMode = Literal["instance", "class", "binary"]
 
@@ -48,9 +50,6 @@ def _open_png(path: Path, *, palette_to_grey: bool = False) -> tuple[NDArray[Any
     import io
 
     from PIL import Image, UnidentifiedImageError
-
-    from anomap.inputs import read_input_bytes
-    from anomap.io.images import check_image_header
 
     if not path.exists():
         msg = f"{path}: no such mask file"
@@ -160,8 +159,6 @@ def read_instance_id_png(path: Path | str) -> NDArray[np.uint16]:
     """A 16-bit single-channel PNG of instance ids, 0 "nothing" (the simulator's
     ``truth/masks/<sensor>/<stamp>.png``, a recording's imported masks): (H, W) uint16, the
     raw values (no renumbering, unlike :func:`read_mask_png` with ``mode="instance"``)."""
-    from anomap.io.images import read_image_file
-
     mask = read_image_file(path, what="mask", error=InputError, hint="is it a PNG?")
     return np.asarray(mask, dtype=np.uint16)
 

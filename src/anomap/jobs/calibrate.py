@@ -43,6 +43,7 @@ __all__ = [
     "TargetPair",
     "ThermalOffsetCalibration",
     "calibrate_thermal_offset",
+    "parse_baseline",
     "run_calibrate",
     "write_offset_yaml",
 ]
@@ -311,6 +312,21 @@ class CalibrateResult:
     def to_json(self) -> dict[str, Any]:
         """offset.yaml's content."""
         return self.calibration.to_yaml_dict()
+
+
+def parse_baseline(text: str | None) -> list[float] | None:
+    """``--baseline L_u,L_v`` (m) as two finite numbers (None: none given); InputError
+    otherwise."""
+    if text is None:
+        return None
+    msg = f"--baseline must be two numbers in m, e.g. 0.06,0, got {text!r}"
+    try:
+        L = [float(x) for x in text.split(",")]
+    except ValueError as err:
+        raise InputError(msg) from err
+    if len(L) != 2 or not all(math.isfinite(x) for x in L):
+        raise InputError(msg)
+    return L
 
 
 def run_calibrate(

@@ -15,7 +15,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from anomap.change.extract import dataset_features
+from anomap.change.sitemap import change_map_summary, site_change_map, write_change_map
+from anomap.change.study.dataset import load_dataset
+from anomap.change.study.evaluate import evaluate_dataset, load_change_config, train_dataset_models
+from anomap.change.study.simdata import make_change_dataset
 from anomap.errors import InputError
+from anomap.io.pointcloud import read_point_cloud
 
 __all__ = [
     "ChangeDatasetResult",
@@ -34,9 +40,6 @@ StageCallback = Callable[[str, int, int], None]
 
 
 def _load(dataset: Path, config: Path | None) -> tuple[Any, Any]:
-    from anomap.change.study.dataset import load_dataset
-    from anomap.change.study.evaluate import load_change_config
-
     return load_dataset(dataset), load_change_config(config)
 
 
@@ -58,8 +61,6 @@ def run_change_features(
     dataset: Path, work: Path, config: Path | None, *, progress: StageCallback | None = None
 ) -> ChangeFeaturesResult:
     """Compute (or reuse) the features of every sample of ``dataset`` in ``work``/features."""
-    from anomap.change.extract import dataset_features
-
     ds, cfg = _load(dataset, config)
     result = dataset_features(ds, work, cfg, progress=progress)
     return ChangeFeaturesResult(work=work, samples=len(result))
@@ -88,8 +89,6 @@ def run_change_train(
     dataset: Path, work: Path, config: Path | None, *, progress: StageCallback | None = None
 ) -> ChangeTrainResult:
     """Train the MLP of each feature set on the train split of ``dataset`` (``work``/models)."""
-    from anomap.change.study.evaluate import train_dataset_models
-
     ds, cfg = _load(dataset, config)
     paths = train_dataset_models(ds, work, cfg, progress=progress)
     return ChangeTrainResult(models=dict(paths), train_samples=len(ds.split("train")))
@@ -160,8 +159,6 @@ def run_change_eval(
     dataset: Path, work: Path, config: Path | None, *, progress: StageCallback | None = None
 ) -> ChangeEvalResult:
     """Train on the train split, score the test split (``work``/eval.json)."""
-    from anomap.change.study.evaluate import evaluate_dataset
-
     ds, cfg = _load(dataset, config)
     report = evaluate_dataset(ds, work, cfg, progress=progress)
     return ChangeEvalResult(work=work, report=report)
@@ -195,8 +192,6 @@ def run_change_dataset(
     progress: Any | None = None,
 ) -> ChangeDatasetResult:
     """Simulate the STF-Inspector protocol into ``out`` (resumed if it exists)."""
-    from anomap.change.study.simdata import make_change_dataset
-
     platform: dict[str, float | int] = {}
     if angles is not None:
         platform["captures_per_point"] = angles
@@ -266,9 +261,6 @@ def run_change_sitemap(
 
     Raises InputError when ``normal_scales`` is not comma-separated finite numbers.
     """
-    from anomap.change.sitemap import change_map_summary, site_change_map, write_change_map
-    from anomap.io.pointcloud import read_point_cloud
-
     scales = _scales(normal_scales)
     cloud = site_change_map(
         read_point_cloud(reference),

@@ -17,6 +17,8 @@ from anomap.errors import InputError
 from anomap.io.jsonfile import write_json
 from anomap.jobs.info import RecordingReport, describe_path
 from anomap.jobs.inspect import InspectProgress, run_inspection
+from anomap.sim.scenes import DEFAULT_SCENE
+from anomap.sim.simulate import SimConfig, simulate
 
 #: The demo's recording: the machine room's whole route (the radiator, the test board, the
 #: loud manipulator and the display are seen), about two minutes for ``make demo``.
@@ -47,9 +49,6 @@ def run_demo(
     job, with ``report.html``); rerunning replaces them. Raises InputError when ``out/sim``
     holds something that is not a simulator output (the demo never deletes what it did not
     write)."""
-    from anomap.sim.scenes import DEFAULT_SCENE
-    from anomap.sim.simulate import SimConfig, simulate
-
     out = Path(out)
     sim_dir = out / "sim"
     if sim_dir.exists() and not (sim_dir / "config.resolved.yaml").is_file():

@@ -30,6 +30,7 @@ from anomap.inputs import first_repeat
 from anomap.io.atomic import atomic_write_text
 from anomap.io.jsonfile import json_text
 from anomap.io.manifest import read_manifest
+from anomap.report.templating import render
 
 __all__ = [
     "HistoryResult",
@@ -159,8 +160,6 @@ def site_history(out_dirs: Sequence[Path | str], *, tolerance_m: float = 0.25) -
 def sparkline_svg(values: Sequence[float], *, width: int = 120, height: int = 28) -> str:
     """An inline SVG polyline of ``values`` (NaN: a gap), scaled to its own range; "" when no
     value is finite."""
-    from anomap.report.templating import render
-
     spark = sparkline(values, width=width, height=height)
     return "" if spark is None else render("partials/sparkline.svg.j2", spark=spark).rstrip("\n")
 
@@ -168,8 +167,6 @@ def sparkline_svg(values: Sequence[float], *, width: int = 120, height: int = 28
 def history_html(history: History, *, all_tracks: bool = False) -> str:
     """A small self-contained page (templates/history.html.j2): the inspections, then each
     track's values per inspection with an inline SVG sparkline per measure."""
-    from anomap.report.templating import render
-
     return render("history.html.j2", **history_page(history, all_tracks=all_tracks))
 
 

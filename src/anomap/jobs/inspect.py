@@ -25,27 +25,47 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field
 
-from anomap.change.against_baselines import ChangeInspectConfig, ChangeOutcome
+from anomap.change.against_baselines import (
+    ChangeInspectConfig,
+    ChangeOutcome,
+    baseline_sources,
+    compare_with_baselines,
+)
 from anomap.config.base import StageModel
+from anomap.config.loading import load_model
+from anomap.core.background import beside
 from anomap.core.camera import CameraModel
 from anomap.core.pointcloud import PointCloud
 from anomap.core.recording import Recording
 from anomap.core.records import ImageRecord
 from anomap.core.timing import StepClock
-from anomap.core.trajectory import Trajectory
-from anomap.errors import InputError
+from anomap.core.trajectory import Trajectory, interpolate_poses
+from anomap.detect.registry import create_segmenter, mask_detector, segmenter_detector
+from anomap.errors import CalibrationError, InputError, RigError
+from anomap.fusion import ModalityValues, fuse
 from anomap.fusion.config import FusionConfig
+from anomap.fusion.reflections import AcousticView
+from anomap.io.atomic import staged_output_dir
+from anomap.io.findings import write_findings
 from anomap.io.frame_check import DroppedFrames
+from anomap.io.manifest import write_manifest
+from anomap.io.masks import masks_by_stamp, read_mask_folder, shared_class_names
+from anomap.io.pointcloud import read_point_cloud, write_point_cloud
+from anomap.io.recording import open_recording
+from anomap.io.yamlfile import save_yaml
 from anomap.jobs.map import MappingResult, run_mapping
+from anomap.labeling import image_values, label_stream
 from anomap.labeling.config import KeyframeConfig, LabelingConfig, ProjectionConfig
 from anomap.mapping.config import MapJobConfig
+from anomap.quantify import quantify_defects, to_findings
 from anomap.quantify.config import QuantifyConfig
-from anomap.rig.model import Rig
-from anomap.rig.resolution import RigResolution, SensorResolution
+from anomap.report import build_report
+from anomap.report.thumbnails import before_after_thumbnails
+from anomap.rig.model import Rig, load_rig
+from anomap.rig.resolution import RigResolution, SensorResolution, resolve_rig
 
 if TYPE_CHECKING:
     from anomap.fusion.findings import FusionResult
-    from anomap.fusion.reflections import AcousticView
     from anomap.labeling.stream import Detector
     from anomap.report.html import ReportImage
 
@@ -173,8 +193,6 @@ class InspectConfig(StageModel):
     ) -> InspectConfig:
         """The job's configuration from a settings file's ``data`` and ``anomap inspect``'s
         options (the options win over the file's keys). Raises InputError naming the option."""
-        from anomap.config.loading import load_model
-
         data = dict(data)
         chosen = [(k, v) for k, v in (("masks", masks), ("model", model), ("detect", detect)) if v]
         if len(chosen) > 1:
@@ -330,12 +348,6 @@ def run_inspection(
     progress: InspectProgress | None = None,
 ) -> InspectionResult:
     """Inspect a recording (see the module doc)."""
-    from anomap.change.against_baselines import baseline_sources, compare_with_baselines
-    from anomap.io.atomic import staged_output_dir
-    from anomap.io.recording import open_recording
-    from anomap.rig.model import load_rig
-    from anomap.rig.resolution import resolve_rig
-
     started = time.perf_counter()
     cfg = config or InspectConfig()
     out = _check_out(Path(out_dir))
@@ -432,8 +444,6 @@ def _map(
     progress: InspectProgress | None,
 ) -> tuple[MappingResult, PointCloud]:
     """``anomap map`` into ``staging/mapping`` and the map it wrote."""
-    from anomap.io.pointcloud import read_point_cloud
-
     mapped = run_mapping(
         recording_path, rig, staging / "mapping", config=cfg.mapping, progress=progress
     )
@@ -452,8 +462,6 @@ def _project(
 ) -> tuple[Labels | None, Labels | None]:
     """The thermal and the acoustic camera's labels; the acoustic camera in a worker beside
     this process (``cfg.parallel``), reading the recording on its own."""
-    from anomap.core.background import beside
-
     acoustic_later = beside(
         _label_recording,
         recording_path,
@@ -501,9 +509,6 @@ def _label_recording(
     cfg: InspectConfig,
 ) -> Labels | None:
     """:func:`_label` on a recording of its own (a worker process opens it again)."""
-    from anomap.io.recording import open_recording
-    from anomap.rig.resolution import resolve_rig
-
     with open_recording(recording_path) as recording:
         resolution = resolve_rig(recording, rig)
         return _label(recording, resolution, rig, kind, trajectory, positions, cfg, None)
@@ -522,10 +527,6 @@ def _label(
     """Every frame of the ``kind`` camera projected onto the map, fused per point
     (:func:`anomap.labeling.label_stream`); for the acoustic camera also its views (pose and SPL
     image per frame) for source triangulation and the reflection test."""
-    from anomap.core.trajectory import interpolate_poses
-    from anomap.fusion.reflections import AcousticView
-    from anomap.labeling import image_values, label_stream
-
     sensor = _sensor(resolution, kind)
     if sensor is None:
         return None
@@ -591,9 +592,6 @@ def _defects(
     ``dropped`` with the frames the defect camera's stream left out."""
     import dataclasses
 
-    from anomap.labeling import label_stream
-    from anomap.quantify import quantify_defects, to_findings
-
     dc = cfg.defects
     if dc.detector is None:
         return fused, dropped
@@ -629,8 +627,6 @@ def _defects(
 
 def _calibrated(sensor: SensorResolution) -> tuple[CameraModel, FloatArray]:
     """The camera's model and ``T_base_sensor``; CalibrationError naming what is missing."""
-    from anomap.errors import CalibrationError
-
     if sensor.camera is None:
         msg = (
             f"sensor {sensor.name!r} has no camera model (no CameraInfo, no intrinsics in the "
@@ -654,8 +650,6 @@ def _check_defect_camera(dc: DefectsConfig, rig: Rig) -> None:
     """Before the mapping: the defect camera is in the rig, and an RGB camera where the
     detector needs one. Otherwise a thermal camera would be picked without a word and the
     run would end, after the whole map, with no defects or an error about the camera."""
-    from anomap.errors import RigError
-
     if dc.detector is None:
         return
     cameras = {n: s.kind for n, s in rig.sensors.items() if s.is_camera}
@@ -684,11 +678,7 @@ def _defect_detector(
     dc: DefectsConfig, sensor: SensorResolution
 ) -> tuple[Detector, tuple[str, ...]]:
     """labeling.stream's ``detector`` and the class names (index = class id, 0 background)."""
-    from anomap.detect.registry import create_segmenter, mask_detector, segmenter_detector
-
     if dc.detector == "masks":
-        from anomap.io.masks import masks_by_stamp, read_mask_folder, shared_class_names
-
         if dc.masks_path is None:
             msg = "defect masks need a folder: --masks DIR (masks named by image stamp)"
             raise InputError(msg)
@@ -725,8 +715,6 @@ def _subsample(points: FloatArray, voxel_m: float | None) -> tuple[FloatArray, N
 def _fuse(
     cloud: PointCloud, thermal: Labels | None, acoustic: Labels | None, cfg: FusionConfig
 ) -> FusionResult:
-    from anomap.fusion import ModalityValues, fuse
-
     def values(labels: Labels | None) -> ModalityValues | None:
         if labels is None:
             return None
@@ -742,8 +730,6 @@ def _fuse(
 
 
 def _write_map(staging: Path, cloud: PointCloud, fused: FusionResult) -> None:
-    from anomap.io.pointcloud import write_point_cloud
-
     fields = {k: v for k, v in cloud.fields.items() if k not in fused.fields}
     fields.update(fused.fields)
     write_point_cloud(staging / "map.ply", PointCloud(cloud.positions, fields))
@@ -752,14 +738,10 @@ def _write_map(staging: Path, cloud: PointCloud, fused: FusionResult) -> None:
 
 
 def _write_findings(staging: Path, fused: FusionResult) -> None:
-    from anomap.io.findings import write_findings
-
     write_findings(staging, fused.to_json())
 
 
 def _write_config(staging: Path, cfg: InspectConfig, mapping: MapJobConfig) -> None:
-    from anomap.io.yamlfile import save_yaml
-
     resolved = cfg.model_copy(update={"mapping": mapping})
     save_yaml(
         staging / "config.resolved.yaml",
@@ -779,8 +761,6 @@ def _write_manifest(
 ) -> None:
     """inspection.json and the rig's copy: the recording's span on the trajectory's clock, the
     number of findings and the dropped frames (io.manifest reads no stage results)."""
-    from anomap.io.manifest import write_manifest
-
     stamps = np.asarray(mapped.trajectory.stamps_ns, dtype=np.int64)
     write_manifest(
         staging,
@@ -797,8 +777,6 @@ def _write_manifest(
 
 def _change_thumbnails(change: ChangeOutcome) -> dict[int, list[ReportImage]]:
     """The before/after thumbnails of each change finding (by id), from its captures."""
-    from anomap.report.thumbnails import before_after_thumbnails
-
     return {
         fid: before_after_thumbnails(v.views, modality=v.modality)
         for fid, v in change.views.items()
@@ -819,8 +797,6 @@ def _report(
     change: ChangeOutcome | None = None,
     dropped: DroppedFrames | None = None,
 ) -> Path:
-    from anomap.report import build_report
-
     thumbs = {} if change is None else _change_thumbnails(change)
     sections = () if change is None else change.sections
     return build_report(

@@ -26,19 +26,34 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from anomap.config.loading import load_model
 from anomap.core.pointcloud import PointCloud
 from anomap.core.recording import Recording
 from anomap.core.records import ImageRecord, ImuRecord, ScanRecord
 from anomap.core.timing import StepClock
 from anomap.core.trajectory import Trajectory, interpolate_poses
 from anomap.core.transforms import invert_T
-from anomap.errors import CalibrationError, InputError, MappingError, RigError
+from anomap.errors import CalibrationError, DataQualityWarning, InputError, MappingError, RigError
+from anomap.io.atomic import staged_output_dir
 from anomap.io.frame_check import DroppedFrames, FrameSpec, frame_problem
 from anomap.io.jsonfile import write_json
+from anomap.io.pointcloud import write_point_cloud
+from anomap.io.recording import open_recording
+from anomap.io.trajectory import read_tum, write_tum
+from anomap.io.yamlfile import save_yaml
 from anomap.mapping.config import MapJobConfig
 from anomap.mapping.keyframes import Keyframe
-from anomap.rig.model import Rig
-from anomap.rig.resolution import RigResolution, SensorResolution
+from anomap.mapping.loop_closure import resolve_loop_config
+from anomap.mapping.map_builder import VoxelMap, deskew_points, range_mask
+from anomap.mapping.metrics import ate, rpe
+from anomap.mapping.odometry import run_lidar_odometry
+from anomap.mapping.pose_graph import apply_keyframe_corrections
+from anomap.mapping.quality import map_quality
+from anomap.mapping.recorded_poses import recorded_trajectory
+from anomap.mapping.refinement import refine_keyframes
+from anomap.mapping.rgbd_odometry import add_depth_frames, run_rgbd_odometry
+from anomap.rig.model import Rig, load_rig
+from anomap.rig.resolution import RigResolution, SensorResolution, resolve_rig
 
 FloatArray = NDArray[np.float64]
 
@@ -139,8 +154,6 @@ def run_mapping(
     progress: MappingProgress | None = None,
 ) -> MappingResult:
     """Map a recording (see the module doc); raises MappingError when the odometry is lost."""
-    from anomap.io.recording import open_recording
-
     started = time.perf_counter()
     config = config or MapJobConfig()
     out = Path(out_dir)
@@ -214,8 +227,6 @@ run_map = run_mapping
 def config_from_options(data: dict[str, Any], *, source: str, poses: str = "auto") -> MapJobConfig:
     """The job's configuration from a settings file's ``data`` and ``anomap map``'s options: an
     explicit ``--poses`` wins over the file's. Raises InputError naming a wrong key."""
-    from anomap.config.loading import load_model
-
     data = dict(data)
     if poses != "auto" or "poses" not in data:
         data["poses"] = poses
@@ -229,7 +240,6 @@ def config_from_options(data: dict[str, Any], *, source: str, poses: str = "auto
 def _read_truth(truth_path: Path | str | None) -> Trajectory | None:
     if truth_path is None:
         return None
-    from anomap.io.trajectory import read_tum
 
     return read_tum(truth_path)
 
@@ -237,9 +247,6 @@ def _read_truth(truth_path: Path | str | None) -> Trajectory | None:
 def _resolve(
     recording: Recording, rig: Rig | Path | str, progress: MappingProgress | None
 ) -> RigResolution:
-    from anomap.rig.model import load_rig
-    from anomap.rig.resolution import resolve_rig
-
     rig_model = rig if isinstance(rig, Rig) else load_rig(rig)
     report = None if progress is None else (lambda d, t: progress("rig", d, t))
     resolution = resolve_rig(recording, rig_model, progress=report)
@@ -339,9 +346,6 @@ def _lidar_track(
 ) -> SensorTrack:
     import warnings
 
-    from anomap.errors import DataQualityWarning
-    from anomap.mapping.odometry import run_lidar_odometry
-
     lidar = _sensor(resolution, "lidar")
     assert lidar is not None
     imu = _sensor(resolution, "imu", required=False)
@@ -383,8 +387,6 @@ def _rgbd_track(
     config: MapJobConfig,
     progress: MappingProgress | None,
 ) -> SensorTrack:
-    from anomap.mapping.rgbd_odometry import run_rgbd_odometry
-
     depth = _sensor(resolution, "depth")
     assert depth is not None
     color = _sensor(resolution, "rgb", required=False)
@@ -440,8 +442,6 @@ def _recording_track(
     config: MapJobConfig,
     progress: MappingProgress | None,
 ) -> SensorTrack:
-    from anomap.mapping.recorded_poses import recorded_trajectory
-
     sensor = _sensor(resolution, "lidar", required=False) or _sensor(
         resolution, "depth", required=False
     )
@@ -547,10 +547,6 @@ def _refine(
     track: SensorTrack, config: MapJobConfig, progress: MappingProgress | None
 ) -> tuple[FloatArray, dict[str, Any]]:
     """Sensor poses ``T_map_sensor`` (S, 4, 4) after refinement, and what it did."""
-    from anomap.mapping.loop_closure import resolve_loop_config
-    from anomap.mapping.pose_graph import apply_keyframe_corrections
-    from anomap.mapping.refinement import refine_keyframes
-
     T_map_world = _map_from_world(track)
     T_map_sensor = T_map_world @ track.T_world_sensor
     if not config.refine or len(track.keyframes) < 3:
@@ -621,16 +617,12 @@ def _build_map(
     progress: MappingProgress | None,
     dropped: DroppedFrames,
 ) -> PointCloud:
-    from anomap.mapping.map_builder import VoxelMap, deskew_points, range_mask
-
     cfg = config.map
     voxels = VoxelMap(cfg.voxel_size_m)
     report = _stage(progress, "map")
     sensor = track.sensor
     total = sensor.count
     if sensor.kind == "depth":
-        from anomap.mapping.rgbd_odometry import add_depth_frames
-
         add_depth_frames(
             voxels,
             _checked_images(recording, [sensor], dropped, config.max_dropped_fraction),
@@ -683,12 +675,8 @@ def _build_map(
 def _quality(
     cloud: PointCloud, trajectory: Trajectory, truth: Trajectory | None, config: MapJobConfig
 ) -> dict[str, Any]:
-    from anomap.mapping.quality import map_quality
-
     out: dict[str, Any] = {"map": map_quality(cloud.positions, config=config.quality).to_json()}
     if truth is not None:
-        from anomap.mapping.metrics import ate, rpe
-
         try:
             relative = rpe(trajectory, truth, delta=config.rpe_delta_m, delta_unit="m")
         except InputError:  # a path shorter than the delta: per frame instead
@@ -720,11 +708,6 @@ def _write_outputs(
     quality: dict[str, Any],
     config: MapJobConfig,
 ) -> None:
-    from anomap.io.atomic import staged_output_dir
-    from anomap.io.pointcloud import write_point_cloud
-    from anomap.io.trajectory import write_tum
-    from anomap.io.yamlfile import save_yaml
-
     with staged_output_dir(out, merge=OUTPUT_FILES) as staging:
         write_tum(staging / "trajectory.tum", trajectory)
         write_point_cloud(staging / "map.ply", cloud)

@@ -36,7 +36,8 @@ from anomap.io.thermal.export import (
 )
 from anomap.io.thermal.palette import temperature_to_palette
 
-__all__ = ["ThermalResult", "run_thermal", "thermal_defect_outputs"]
+#: ThermalOverrides re-exported: run_thermal takes one.
+__all__ = ["ThermalOverrides", "ThermalResult", "run_thermal", "thermal_defect_outputs"]
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from anomap.core.transforms import invert_T
 from anomap.mapping.config import LoopClosureConfig
-from anomap.mapping.keyframes import Keyframe
+from anomap.mapping.keyframes import Keyframe, voxel_downsample
 from anomap.mapping.scan_context import ring_key, scan_context, scan_context_distance
 
 if TYPE_CHECKING:
@@ -358,8 +358,6 @@ def detect_loops(
 ) -> tuple[list[LoopClosure], set[tuple[int, int]]]:
     """Verified loop closures among ``keyframes`` at poses ``T_world_kf: (K, 4, 4)``, and the
     (query, match) pairs tried. ``exclude``: pairs tried before."""
-    from anomap.mapping.keyframes import voxel_downsample
-
     descriptors = None
     if config.scan_context and use_scan_context:
         descriptors = [

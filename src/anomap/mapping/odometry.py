@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from anomap.core.records import ImuRecord, ScanRecord
-from anomap.core.transforms import invert_T
+from anomap.core.transforms import invert_T, rotation_angle_deg
 from anomap.errors import DataQualityWarning, MappingError
 from anomap.mapping.config import KeyframeConfig, LidarOdometryConfig
 from anomap.mapping.imu import (
@@ -44,6 +44,7 @@ from anomap.mapping.imu import (
     up_from_trajectory_forces,
 )
 from anomap.mapping.keyframes import Keyframe, KeyframeBuilder, resolve_keyframe_config
+from anomap.mapping.map_builder import voxel_keys
 
 FloatArray = NDArray[np.float64]
 ProgressCallback = Callable[[int, int | None], None]
@@ -102,8 +103,6 @@ def scale_motion(T: FloatArray, factor: float) -> FloatArray:
 
 def motion_rates(delta: FloatArray, dt_s: float) -> tuple[float, float]:
     """Speed (m/s) and turn rate (deg/s) of the motion ``delta`` (4, 4) over ``dt_s``."""
-    from anomap.core.transforms import rotation_angle_deg
-
     dt = max(dt_s, 1e-6)
     return float(np.linalg.norm(delta[:3, 3])) / dt, float(rotation_angle_deg(delta[:3, :3])) / dt
 
@@ -121,8 +120,6 @@ class Occupancy:
 
     def fraction(self, points: FloatArray) -> float:
         """Fraction of ``points: (N, 3)`` (odom frame) in an occupied voxel."""
-        from anomap.mapping.map_builder import voxel_keys
-
         if points.shape[0] == 0 or self._keys.shape[0] == 0:
             return 0.0
         keys = voxel_keys(points, self.voxel_m)
@@ -131,8 +128,6 @@ class Occupancy:
 
     def add(self, points: FloatArray) -> None:
         """Mark the voxels of ``points: (N, 3)`` (odom frame)."""
-        from anomap.mapping.map_builder import voxel_keys
-
         keys = np.unique(voxel_keys(points, self.voxel_m))
         at = np.minimum(np.searchsorted(self._keys, keys), max(self._keys.shape[0] - 1, 0))
         new = keys if self._keys.shape[0] == 0 else keys[self._keys[at] != keys]
@@ -344,8 +339,6 @@ class LidarOdometry:
             )
             raise MappingError(msg)
         if not first and imu_used and rotation_prior is not None:
-            from anomap.core.transforms import rotation_angle_deg
-
             disagreement = float(rotation_angle_deg(delta_pred[:3, :3].T @ delta[:3, :3]))
             if disagreement > cfg.max_imu_disagreement_deg:
                 msg = (

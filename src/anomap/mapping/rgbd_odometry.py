@@ -32,7 +32,7 @@ from anomap.mapping.keyframes import (
     resolve_keyframe_config,
     voxel_downsample,
 )
-from anomap.mapping.odometry import motion_rates
+from anomap.mapping.odometry import motion_rates, scale_motion
 
 FloatArray = NDArray[np.float64]
 ProgressCallback = Callable[[int, int | None], None]
@@ -334,8 +334,6 @@ def run_rgbd_odometry(
                 )
                 raise MappingError(msg)
             method = config.method if paired and prev_paired else "point_to_plane"
-            from anomap.mapping.odometry import scale_motion
-
             guess = scale_motion(state["delta"], dt / state["dt"])  # T_prev_cur, source->target
             T_prev_cur, fitness = register_rgbd(
                 image, prev_image, K, guess, method=method, config=config

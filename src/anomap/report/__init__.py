@@ -15,7 +15,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from anomap.core.records import ImageRecord
+from anomap.core.transforms import invert_T
+from anomap.io.atomic import atomic_write_text
+from anomap.labeling import image_values
 from anomap.report.html import ReportImage, ReportInput, render_html
+from anomap.report.render import Marker, View, encode_png, render_view
+from anomap.report.thumbnails import finding_thumbnail
 
 __all__ = ["ReportImage", "ReportInput", "build_report", "overview_images", "render_html"]
 
@@ -34,8 +40,6 @@ def overview_images(
     width_px: int = 960,
 ) -> list[ReportImage]:
     """Top and side renders of the fused map, alarms highlighted, findings marked by id."""
-    from anomap.report.render import Marker, View, encode_png, render_view
-
     p = np.asarray(points, dtype=np.float64)
     n = p.shape[0]
     rgb = np.asarray(fields.get("rgb", np.zeros((n, 3), np.uint8)), dtype=np.uint8)
@@ -84,9 +88,6 @@ def _frames_needed(findings: Sequence[Any]) -> dict[str, set[int]]:
 
 def _images_at(recording: Any, labels: Any, wanted: set[int]) -> Iterator[tuple[int, Any]]:
     """(frame index, physical values) of the wanted frames, from one pass over the topic."""
-    from anomap.core.records import ImageRecord
-    from anomap.labeling import image_values
-
     if not wanted:
         return
     by_stamp = {fr.record_stamp_ns: fr.index for fr in labels.frames if fr.index in wanted}
@@ -117,11 +118,6 @@ def build_report(
     images per finding id (the before/after captures of a change finding); sections: more
     (heading, rows) after the findings (ReportInput.sections); dropped_frames: the images left
     out as unusable (``DroppedFrames.to_json()``)."""
-    from anomap.core.transforms import invert_T
-    from anomap.io.atomic import atomic_write_text
-    from anomap.report.render import encode_png
-    from anomap.report.thumbnails import finding_thumbnail
-
     p = np.asarray(points, dtype=np.float64)
     doc = fused.to_json()
     path_m = np.asarray(trajectory.T_ref_body)[:, :3, 3] if len(trajectory) else None

@@ -9,15 +9,14 @@ the frame's pose.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from anomap.core.camera import CameraModel
-
-if TYPE_CHECKING:
-    from anomap.report.html import ReportImage
+from anomap.report.html import ReportImage
+from anomap.report.render import encode_png
 
 UInt8Array = NDArray[np.uint8]
 FloatArray = NDArray[np.float64]
@@ -161,9 +160,6 @@ def before_after_thumbnails(
     "depth", the (H, W) bool outline of the object) a :func:`mask_thumbnail`, all over one
     colour range (2nd-98th percentile of their finite values) so that before and after
     compare; [] when no value is finite."""
-    from anomap.report.html import ReportImage
-    from anomap.report.render import encode_png
-
     shots = [(when, stamp, np.asarray(values), mask) for when, stamp, values, mask in views]
     finite = np.concatenate([v[np.isfinite(v)].astype(np.float64) for _, _, v, _ in shots] or [[]])
     if finite.size == 0:

@@ -9,6 +9,9 @@ import json
 from pathlib import Path
 from typing import Any
 
+import yaml
+
+from anomap.config.loading import parse_yaml
 from anomap.core.camera import CameraModel, DoubleSphereCamera, PinholeCamera
 from anomap.errors import CalibrationError
 from anomap.rig.model import DoubleSphereIntrinsics, FovIntrinsics, Intrinsics, PinholeIntrinsics
@@ -124,10 +127,6 @@ def _from_ros_yaml(data: dict[str, Any]) -> CameraModel:
 def load_intrinsics_file(path: Path | str, *, camera: str | None = None) -> CameraModel:
     """Read intrinsics from a Kalibr camchain YAML (``camera`` picks ``cam0``..., default the
     only/first one), a ROS camera_info YAML, or a libbeam JSON."""
-    import yaml
-
-    from anomap.config.loading import parse_yaml
-
     path = Path(path)
     if not path.is_file():
         msg = f"intrinsics file {path} does not exist; fix intrinsics_file in the rig"

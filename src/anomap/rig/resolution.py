@@ -24,7 +24,9 @@ from anomap.core.records import (
     TransformsRecord,
 )
 from anomap.core.tf import TfTree
+from anomap.core.transforms import T_from_translation_quat
 from anomap.errors import AnomapError, CalibrationError, RigError
+from anomap.rig.intrinsics import camera_from_intrinsics, load_intrinsics_file
 from anomap.rig.model import CAMERA_KINDS, ENCODINGS_BY_UNITS, Rig, Sensor
 
 #: What message types each sensor kind may arrive as (ROS 2 spelling).
@@ -243,8 +245,6 @@ def resolve_rig(
 
     Raises nothing for problems of single sensors: they are listed per sensor, with severity.
     """
-    from anomap.rig.intrinsics import camera_from_intrinsics, load_intrinsics_file
-
     topics = recording.topics()
     problems: dict[str, list[Problem]] = {name: [] for name in rig.sensors}
     info_topic: dict[str, str | None] = {}
@@ -398,8 +398,6 @@ def _extrinsics(
 ) -> tuple[NDArray[np.float64] | None, str | None]:
     """``T_base_sensor`` from the rig's extrinsics (composed to base through tf if its parent
     is another frame) or from the recording's tf tree."""
-    from anomap.core.transforms import T_from_translation_quat
-
     if sensor.extrinsics is not None:
         ext = sensor.extrinsics
         T_parent_sensor = T_from_translation_quat(

@@ -49,6 +49,8 @@ from anomap.core.records import CameraInfoRecord, TransformRecord, TransformsRec
 from anomap.errors import InputError
 from anomap.io.recording.encode import LayoutName
 from anomap.rig.model import Rig, Sensor
+from anomap.sim import sensors
+from anomap.sim.sensors.lidar import LidarModel
 
 FloatArray = NDArray[np.float64]
 
@@ -458,8 +460,6 @@ def mounting(
 def scale_model(model: Any, scale: float) -> Any:
     """A LiDAR preset with ``scale`` times the azimuth samples per sweep (same sweep time), for
     fast tests; other models are unchanged (their resolution is the camera's)."""
-    from anomap.sim.sensors.lidar import LidarModel
-
     if scale == 1.0 or not isinstance(model, LidarModel):
         return model
     blocks = max(16, round(model.blocks_per_sweep * scale))
@@ -468,8 +468,6 @@ def scale_model(model: Any, scale: float) -> Any:
 
 
 def _model_for(key: str, kind: str, config: RigConfig, with_os1: bool) -> Any:
-    from anomap.sim import sensors
-
     if key == "env":
         if config.env_model == "dht11":
             return (

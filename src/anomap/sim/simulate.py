@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from anomap.config.loading import load_model
 from anomap.core.recording import ProgressCallback, RecordingFormat
 from anomap.core.records import (
     ImageRecord,
@@ -52,8 +53,24 @@ from anomap.core.records import (
     TransformRecord,
     TransformsRecord,
 )
+from anomap.core.trajectory import Trajectory
 from anomap.errors import InputError
+from anomap.io.atomic import staged_output_dir
+from anomap.io.recording.encode import (
+    CAMERA_INFO,
+    IMAGE,
+    IMU,
+    ODOMETRY,
+    POINTCLOUD2,
+    RELATIVE_HUMIDITY,
+    TEMPERATURE,
+    TF_MESSAGE,
+)
+from anomap.io.recording.writer import open_writer
+from anomap.io.yamlfile import save_yaml
+from anomap.sim import platforms
 from anomap.sim.platforms import PLATFORM_NAMES, Platform, PlatformConfig, PlatformName
+from anomap.sim.raycast import SceneRaycaster
 from anomap.sim.rigs import (
     BASE_FRAME,
     ODOM_FRAME,
@@ -63,9 +80,21 @@ from anomap.sim.rigs import (
     RigConfig,
     SimRig,
     SimSensor,
+    build_sim_rig,
+    check_sensor_keys,
 )
 from anomap.sim.scene import Scene
-from anomap.sim.scenes import DEFAULT_SCENE
+from anomap.sim.scenes import DEFAULT_SCENE, check_faults, get_scene, scene_spec
+from anomap.sim.sensors import (
+    ambient_samples,
+    imu_samples,
+    render_acoustic,
+    render_depth,
+    render_rgb,
+    render_sweep,
+    render_thermal,
+)
+from anomap.sim.truth import TruthWriter, to_jsonable
 
 if TYPE_CHECKING:
     from anomap.io.atomic import StagedOutputDir
@@ -160,7 +189,6 @@ class SimConfig(BaseModel):
     ) -> SimConfig:
         """The config of ``anomap sim``'s options (``faults`` and ``sensors`` comma-separated;
         None: the scene's). Raises InputError naming the option that is wrong."""
-        from anomap.config.loading import load_model
 
         def split(text: str | None) -> list[str]:
             return [part.strip() for part in (text or "").split(",") if part.strip()]
@@ -231,9 +259,6 @@ def resolve_config(config: SimConfig) -> SimConfig:
     """``config`` with the scene's defaults filled in (platform, sensors, the registry's and
     the scene's mounting hints under the user's own settings, the registry's default duration
     when none is given); checks scene, faults, sensors."""
-    from anomap.sim.rigs import check_sensor_keys
-    from anomap.sim.scenes import check_faults, get_scene, scene_spec
-
     spec = scene_spec(config.scene)
     module = get_scene(config.scene)
     check_faults(config.scene, config.faults)
@@ -326,9 +351,6 @@ class InspectionPlan:
 
 def plan_inspection(config: SimConfig, state: int, faults: tuple[str, ...]) -> InspectionPlan:
     """Scene, platform trajectory and rig of inspection ``state`` (``config`` resolved)."""
-    from anomap.sim.rigs import build_sim_rig
-    from anomap.sim.scenes import get_scene
-
     module = get_scene(config.scene)
     # 1. the site at this inspection, with its faults
     scene = module.build(seed=config.seed, faults=faults, state=state)
@@ -365,8 +387,6 @@ def make_platform(
 
     stop_and_capture: the waypoints are where the sensor hub goes; base_link (the AGV) stands
     on the floor below them and the mast carries the hub (rigs.py)."""
-    from anomap.sim import platforms
-
     if name == "ground_route":
         return platforms.ground_route(waypoints, config)
     if name == "handheld_walk":
@@ -442,8 +462,6 @@ def lidar_stream(
     stamps: NDArray[np.int64],
 ) -> Iterator[Item]:
     """One ScanRecord per sweep, logged when the sweep ends; per-point labels to the truth."""
-    from anomap.sim.sensors import render_sweep
-
     rng = np.random.default_rng([plan.config.seed, plan.state, STREAM["lidar"]])
     pose = _pose_fn(plan, sensor)
     sweep_ns = round(sensor.model.sweep_duration_s * S)
@@ -495,22 +513,20 @@ def render_image(
 ) -> tuple[NDArray[Any], NDArray[Any] | None, Any]:
     """Pixels in the sensor's encoding, the instance mask (None for acoustic) and the acoustic
     peaks (None for the others) of one frame."""
-    from anomap.sim import sensors
-
     cam = sensor.camera
     if cam is None:
         msg = f"sensor {sensor.name!r} has no camera model"
         raise InputError(msg)
     if kind == "rgb":
-        rgb = sensors.render_rgb(raycaster, scene, cam, T_map_cam, sensor.model, rng)
+        rgb = render_rgb(raycaster, scene, cam, T_map_cam, sensor.model, rng)
         return rgb.rgb, rgb.instance_id, None
     if kind == "depth":
-        d = sensors.render_depth(raycaster, scene, cam, T_map_cam, sensor.model, rng)
+        d = render_depth(raycaster, scene, cam, T_map_cam, sensor.model, rng)
         return depth_to_mm(d.depth_m), d.instance_id, None
     if kind == "thermal":
-        th = sensors.render_thermal(raycaster, scene, cam, T_map_cam, sensor.model, rng)
+        th = render_thermal(raycaster, scene, cam, T_map_cam, sensor.model, rng)
         return th.centikelvin, th.instance_id, None
-    ac = sensors.render_acoustic(raycaster, scene, cam, T_map_cam, sensor.model, rng)
+    ac = render_acoustic(raycaster, scene, cam, T_map_cam, sensor.model, rng)
     return ac.spl_db, None, [peak_record(p) for p in ac.peaks]
 
 
@@ -524,8 +540,6 @@ def depth_to_mm(depth_m: NDArray[np.float32]) -> NDArray[np.uint16]:
 
 def peak_record(peak: Any) -> dict[str, Any]:
     """An AcousticPeak as JSON-ready values."""
-    from anomap.sim.truth import to_jsonable
-
     out: dict[str, Any] = to_jsonable(peak)
     return out
 
@@ -535,8 +549,6 @@ def imu_stream(
 ) -> Iterator[Item]:
     """IMU samples in chunks of 1 s; the bias random walk carries over between chunks. No
     orientation estimate (a raw MEMS IMU; REP 145 covariance −1)."""
-    from anomap.sim.sensors import imu_samples
-
     rng = np.random.default_rng([plan.config.seed, plan.state, STREAM["imu"]])
     pose = _pose_fn(plan, sensor)
     bias0: tuple[Any, Any] | None = None
@@ -556,8 +568,6 @@ def env_stream(
     plan: InspectionPlan, sensor: SimSensor, order: int, stamps: NDArray[np.int64]
 ) -> Iterator[Item]:
     """Ambient temperature (°C) or relative humidity (0–1) readings of the scene's air."""
-    from anomap.sim.sensors import ambient_samples
-
     kind = sensor.spec.kind
     rng = np.random.default_rng([plan.config.seed, plan.state, STREAM[kind]])
     quantity: Literal["temperature_c", "relative_humidity"]
@@ -646,12 +656,6 @@ def write_inspection(
     """recording, rig.yaml and truth/ of one inspection into ``folder`` (a staging folder).
 
     Returns the messages written per topic and the recording's size in bytes."""
-    from anomap.core.trajectory import Trajectory
-    from anomap.io.recording.writer import open_writer
-    from anomap.io.yamlfile import save_yaml
-    from anomap.sim.raycast import SceneRaycaster
-    from anomap.sim.truth import TruthWriter
-
     folder.mkdir(parents=True, exist_ok=True)
     cfg = plan.config
     recording = folder / recording_name(cfg.format)
@@ -690,17 +694,6 @@ def write_inspection(
 def add_topics(writer: RecordingWriter, rig: SimRig) -> None:
     """Declare the recording's topics: /tf_static (latched), /tf, /odom, then each sensor's
     (and its CameraInfo), named for folder recordings by the rig's sensor names."""
-    from anomap.io.recording.encode import (
-        CAMERA_INFO,
-        IMAGE,
-        IMU,
-        ODOMETRY,
-        POINTCLOUD2,
-        RELATIVE_HUMIDITY,
-        TEMPERATURE,
-        TF_MESSAGE,
-    )
-
     msgtypes = {
         "lidar": POINTCLOUD2,
         "imu": IMU,
@@ -736,9 +729,6 @@ def simulate(
     Raises InputError for an unknown scene, fault or sensor, and when ``out`` exists and
     ``overwrite`` is False.
     """
-    from anomap.io.yamlfile import save_yaml
-    from anomap.sim.scenes import get_scene
-
     out = Path(out)
     if (out.exists() or out.is_symlink()) and not overwrite:
         msg = f"{out} exists already; pass --overwrite to replace it, or choose another --out"
@@ -789,7 +779,6 @@ def simulate(
 def _staged(out: Path, *, overwrite: bool) -> StagedOutputDir:
     """The staging folder ``out.partial-XXXX`` beside ``out``; without ``overwrite`` an ``out``
     that appeared while simulating is refused, not replaced."""
-    from anomap.io.atomic import staged_output_dir
 
     def refuse(path: Path) -> None:
         msg = f"{path} appeared while simulating; pass --overwrite to replace it"

@@ -33,6 +33,8 @@ from numpy.typing import NDArray
 from anomap.core.trajectory import Trajectory
 from anomap.errors import InputError
 from anomap.io.jsonfile import finite_or_none
+from anomap.io.masks import read_instance_id_png
+from anomap.io.trajectory import write_tum
 from anomap.sim.scene import Scene
 
 FloatArray = NDArray[np.float64]
@@ -166,8 +168,6 @@ def mask_png_bytes(instance_id: NDArray[np.integer[Any]]) -> bytes:
 def read_mask(path: Path | str) -> NDArray[np.uint16]:
     """An instance mask written by :func:`mask_png_bytes`: (H, W) uint16
     (:func:`anomap.io.masks.read_instance_id_png`, the product's reader)."""
-    from anomap.io.masks import read_instance_id_png
-
     return read_instance_id_png(path)
 
 
@@ -250,8 +250,6 @@ class TruthWriter:
 
     def finish(self, trajectory: Trajectory) -> None:
         """trajectory.tum and acoustic_peaks.json; closes the label archives."""
-        from anomap.io.trajectory import write_tum
-
         for archive in self._labels.values():
             archive.close()
         self._labels.clear()

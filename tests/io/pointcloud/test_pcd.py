@@ -429,3 +429,13 @@ def test_open3d_decodes_our_lzf_on_mixed_data(tmp_path: Path) -> None:
     assert np.array_equal(
         pcd.point.positions.numpy(), cloud.positions.astype(np.float32), equal_nan=True
     )
+
+
+def test_ascii_integer_beyond_its_field(tmp_path: Path) -> None:
+    header = (
+        "VERSION 0.7\nFIELDS x y z ring\nSIZE 4 4 4 4\nTYPE F F F U\nCOUNT 1 1 1 1\n"
+        "WIDTH 1\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 1\nDATA ascii\n"
+    )
+    path = _bad(tmp_path, header + "0 0 0 5284991837\n")
+    with pytest.raises(FormatError, match="field 'ring' holds a value that is not U4"):
+        read_point_cloud(path)

@@ -21,6 +21,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from anomap.config.loading import load_model, read_yaml
 from anomap.errors import InputError
 from anomap.inputs import first_repeat
 
@@ -83,8 +84,6 @@ def _resolve(root: Path, text: str) -> Path:
 def load_dataset(path: Path | str, *, check_paths: bool = True) -> Dataset:
     """Read and check a dataset yaml (module docstring). Raises InputError with one line
     naming the bad key, or the first path that does not exist."""
-    from anomap.config.loading import load_model, read_yaml
-
     p = Path(path)
     if not p.is_file():
         msg = f"dataset file {p} does not exist; give the dataset.yaml of `anomap change`"

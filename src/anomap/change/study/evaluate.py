@@ -18,9 +18,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from anomap.change.config import ANOMAP_VARIANTS, FEATURE_SETS, HEAD_FEATURES, ClassifierConfig
+from anomap.change.config import (
+    ANOMAP_VARIANTS,
+    FEATURE_SETS,
+    HEAD_FEATURES,
+    ChangeConfig,
+    ClassifierConfig,
+)
+from anomap.change.extract import dataset_features
 from anomap.change.features import FeatureVector
-from anomap.change.model import OUTPUTS, FaultModel, train_model
+from anomap.change.model import OUTPUTS, FaultModel, save_model, train_model
+from anomap.config.loading import load_model, read_yaml
 from anomap.errors import InputError
 from anomap.io.jsonfile import write_json
 
@@ -229,9 +237,6 @@ def load_change_config(path: Any | None) -> Any:
     """The ChangeConfig of a YAML file (None: the defaults)."""
     from pathlib import Path
 
-    from anomap.change.config import ChangeConfig
-    from anomap.config.loading import load_model, read_yaml
-
     if path is None:
         return ChangeConfig()
     data = read_yaml(Path(path)) or {}
@@ -244,10 +249,6 @@ def train_dataset_models(
     """Features (cached) of every sample, then one model per variant trained on the train
     split, written to ``out_dir/models/<variant>.joblib`` (+ ``.json``). Returns {variant: path}."""
     from pathlib import Path
-
-    from anomap.change.config import ChangeConfig
-    from anomap.change.extract import dataset_features
-    from anomap.change.model import save_model
 
     cfg = config or ChangeConfig()
     features = dataset_features(dataset, out_dir, cfg, progress=progress)
@@ -277,9 +278,6 @@ def evaluate_dataset(
     """Features (cached), every variant trained on the train split and scored on the test
     split, the seed's tables; written to ``out_dir/eval.json`` and returned."""
     from pathlib import Path
-
-    from anomap.change.config import ChangeConfig
-    from anomap.change.extract import dataset_features
 
     cfg = config or ChangeConfig()
     features = dataset_features(dataset, out_dir, cfg, progress=progress)

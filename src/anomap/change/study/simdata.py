@@ -51,8 +51,12 @@ from typing import Any, Literal
 
 import numpy as np
 
+from anomap.config.loading import load_model, read_yaml
 from anomap.errors import InputError
 from anomap.io.atomic import staged_output_dir
+from anomap.io.yamlfile import save_yaml
+from anomap.sim.simulate import SimConfig, plan_inspection, resolve_config, write_inspection
+from anomap.sim.truth import read_mask
 
 Split = Literal["train", "test", "baseline"]
 ClassCode = Literal["00", "10", "01", "11"]
@@ -229,8 +233,6 @@ def _sample_complete(
     """The ``sample.yaml`` of ``folder`` when it holds this very sample (same state, faults,
     simulator settings), None when there is none; InputError when it holds another one (a
     dataset made with other options)."""
-    from anomap.config.loading import read_yaml
-
     marker = folder / SAMPLE_FILE
     if not marker.is_file():
         return None
@@ -256,8 +258,6 @@ def _sample_complete(
 def _fault_visibility(truth: Path, object_ids: Sequence[int]) -> dict[str, dict[str, int]]:
     """Pixels of each faulted object in every camera's masks (summed over the captures): a
     label whose object no camera saw cannot be learned; the counts let a user check."""
-    from anomap.sim.truth import read_mask
-
     out: dict[str, dict[str, int]] = {str(i): {} for i in object_ids}
     masks = truth / "masks"
     if not masks.is_dir() or not object_ids:
@@ -276,9 +276,6 @@ def _fault_visibility(truth: Path, object_ids: Sequence[int]) -> dict[str, dict[
 def _write_sample(root: str, record: dict[str, Any], sim: dict[str, Any]) -> tuple[float, float]:
     """Simulate one sample into a staging folder beside its final place, then rename it there
     (a reader never sees a half sample; a crash leaves only a ``.partial`` folder)."""
-    from anomap.io.yamlfile import save_yaml
-    from anomap.sim.simulate import SimConfig, plan_inspection, write_inspection
-
     t0, c0 = time.monotonic(), time.process_time()
     plan = SamplePlan(
         record["name"],
@@ -339,7 +336,6 @@ def _pin_worker(cores: list[int], counter: Any) -> None:
 
 
 def _read_sample(folder: Path) -> dict[str, Any]:
-    from anomap.config.loading import read_yaml
 
     data = read_yaml(folder / SAMPLE_FILE)
     return dict(data) if isinstance(data, dict) else {}
@@ -407,10 +403,6 @@ def make_change_dataset(
     Raises InputError for bad sizes or when ``out_dir`` holds a dataset made with other options.
     """
     import multiprocessing
-
-    from anomap.config.loading import load_model
-    from anomap.io.yamlfile import save_yaml
-    from anomap.sim.simulate import SimConfig, resolve_config
 
     root = Path(out_dir)
     plans = plan_dataset(n_train=n_train, n_test=n_test, n_baselines=n_baselines, seed=seed)

@@ -261,7 +261,8 @@ def _read_ascii(path: Path, raw: bytes, h: _Header) -> dict[str, NDArray[np.gene
                 values = _parse_packed_ascii(cols[:, 0])
             else:
                 values = cols.astype(c.dtype)
-        except ValueError as err:
+        except (ValueError, OverflowError) as err:
+            # OverflowError: an integer beyond the field's type (5284991837 in a U4 field)
             msg = f"{path}: field {c.name!r} holds a value that is not {c.type}{c.size}: {err}"
             raise FormatError(msg) from err
         out[c.name] = values[:, 0] if values.ndim == 2 and c.count == 1 else values

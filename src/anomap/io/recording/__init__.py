@@ -17,7 +17,9 @@ from anomap.core.recording import (
     StampEntry,
     TopicInfo,
 )
+from anomap.io.recording.folder import FolderRecording
 from anomap.io.recording.formats import READABLE_FORMATS, detect_format
+from anomap.io.recording.rosbag import RosbagRecording
 
 __all__ = [
     "READABLE_FORMATS",
@@ -38,9 +40,5 @@ def open_recording(path: Path | str) -> Recording:
     path = Path(path)
     fmt = detect_format(path)
     if fmt == "folder":
-        from anomap.io.recording.folder import FolderRecording
-
         return FolderRecording(path)
-    from anomap.io.recording.rosbag import RosbagRecording
-
     return RosbagRecording(path)

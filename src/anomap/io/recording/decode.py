@@ -34,6 +34,7 @@ from anomap.core.records import (
     TransformsRecord,
 )
 from anomap.errors import DecodeError
+from anomap.io.images import decode_image as _decode_image_bytes
 
 __all__ = [
     "DECODERS",
@@ -248,9 +249,7 @@ _DEPTH_HEADER = struct.Struct("<iff")
 
 
 def _imdecode(buffer: NDArray[np.uint8], what: str) -> NDArray[Any]:
-    from anomap.io.images import decode_image
-
-    return decode_image(
+    return _decode_image_bytes(
         buffer,
         name=f"{what} ({buffer.size} bytes)",
         error=DecodeError,

@@ -31,6 +31,7 @@ from anomap.core.records import (
     TransformRecord,
     TransformsRecord,
 )
+from anomap.core.transforms import R_to_quat_xyzw
 from anomap.errors import InputError
 
 if TYPE_CHECKING:
@@ -382,8 +383,6 @@ def encode_record(
 
 
 def _quat_xyzw(R: NDArray[np.float64]) -> NDArray[np.float64]:
-    from anomap.core.transforms import R_to_quat_xyzw
-
     return np.asarray(R_to_quat_xyzw(R), dtype=np.float64)
 
 

@@ -34,6 +34,7 @@ import yaml
 from numpy.typing import NDArray
 
 from anomap.config.loading import parse_yaml, yaml_error_text
+from anomap.core.pointcloud import PointCloud
 from anomap.core.recording import (
     Damage,
     Message,
@@ -52,6 +53,7 @@ from anomap.core.records import (
     TransformRecord,
     TransformsRecord,
 )
+from anomap.core.transforms import T_from_translation_quat, translation_quat_from_T
 from anomap.errors import (
     AnomapError,
     DamagedRecordingWarning,
@@ -62,6 +64,8 @@ from anomap.errors import (
     RecordingError,
     warn_once,
 )
+from anomap.io.images import check_npy_header, read_image_file
+from anomap.io.pointcloud import read_point_cloud, write_point_cloud
 from anomap.io.recording.encode import (
     CAMERA_INFO,
     IMAGE,
@@ -509,9 +513,6 @@ def _list_stamped_files(
 
 
 def _load_scan(sensor: FolderSensor, path: Path, stamp: int) -> SensorRecord:
-    from anomap.core.pointcloud import PointCloud
-    from anomap.io.pointcloud import read_point_cloud
-
     cloud = read_point_cloud(path)
     # NaN x/y/z is a driver's "no return", dropped silently as decode_pointcloud2 drops it
     keep = np.isfinite(cloud.positions).all(axis=1)
@@ -521,8 +522,6 @@ def _load_scan(sensor: FolderSensor, path: Path, stamp: int) -> SensorRecord:
 
 
 def _load_image(sensor: FolderSensor, path: Path, stamp: int) -> SensorRecord:
-    from anomap.io.images import check_npy_header, read_image_file
-
     if path.suffix.lower() == ".npy":
         check_npy_header(path)
         try:
@@ -678,8 +677,6 @@ def _row_loader(
 
 def _tf_entries(path: Path, sensor: FolderSensor, *, parse: bool = True) -> Iterator[_Entry]:
     """One entry per ``message`` number: its rows are the transforms of one TFMessage."""
-    from anomap.core.transforms import T_from_translation_quat
-
     group: list[TransformRecord] = []
     group_key: str | None = None
     group_stamp = 0
@@ -733,8 +730,6 @@ def _parse_tum_stamp(text: str, path: Path) -> int:
 
 def _tum_entries(path: Path, sensor: FolderSensor, *, parse: bool = True) -> Iterator[_Entry]:
     """TUM lines ``t tx ty tz qx qy qz qw``, stamps parsed exactly (not through float)."""
-    from anomap.core.transforms import T_from_translation_quat
-
     parent = sensor.frame_id
     child = sensor.child_frame_id or "base_link"
     with path.open(encoding="utf-8") as handle:
@@ -911,8 +906,6 @@ def _camera_from_yaml(
 
 
 def _transform_from_yaml(raw: Any, child: str | None, stamp: int, path: Path) -> TransformRecord:
-    from anomap.core.transforms import T_from_translation_quat
-
     try:
         parent = str(raw["parent"])
         child_frame = str(raw.get("child") or child or "")
@@ -979,8 +972,6 @@ def _stamp_s(stamp_ns: int) -> str:
 
 
 def _quat_xyzw(T: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    from anomap.core.transforms import translation_quat_from_T
-
     t, q = translation_quat_from_T(np.asarray(T, dtype=np.float64))
     return np.asarray(t), np.asarray(q)
 
@@ -1179,8 +1170,6 @@ class FolderWriter(RecordingWriter):
         return path
 
     def _write_scan(self, out: _SensorOut, record: ScanRecord) -> None:
-        from anomap.io.pointcloud import write_point_cloud
-
         write_point_cloud(self._stamp_file(out, record.stamp_ns, ".ply"), record.cloud)
 
     def _write_image(self, out: _SensorOut, record: ImageRecord) -> None:

@@ -26,6 +26,9 @@ from dataclasses import dataclass
 from pathlib import Path, PurePath
 from typing import Any, Literal, NamedTuple, Protocol
 
+import yaml
+
+from anomap.config.loading import parse_yaml, yaml_error_text
 from anomap.core.recording import (
     Damage,
     Message,
@@ -45,6 +48,7 @@ from anomap.errors import (
 )
 from anomap.io.recording.decode import DECODERS, decode_message, is_supported
 from anomap.io.recording.formats import detect_format
+from anomap.io.recording.ros1scan import Ros1Scanner, read_index_pos
 
 __all__ = ["RosbagRecording"]
 
@@ -363,8 +367,6 @@ class _Ros1LinearSource:
         return None
 
     def raw(self, topics: frozenset[str] | None, progress: _Progress) -> Iterator[_Raw]:
-        from anomap.io.recording.ros1scan import Ros1Scanner
-
         scanner = Ros1Scanner(self._path)
         progress.total = self._path.stat().st_size
         conns: dict[int, _Conn] = {}
@@ -759,10 +761,6 @@ def _natural_key(path: Path) -> tuple[Any, ...]:
 
 
 def _read_metadata(path: Path) -> dict[str, Any]:
-    import yaml
-
-    from anomap.config.loading import parse_yaml, yaml_error_text
-
     try:
         # rosbag2 wrote it, not the user: read it as leniently as rosbag2 itself does
         data = parse_yaml(path.read_text(encoding="utf-8"), unique_keys=False)
@@ -805,8 +803,6 @@ def _mcap_looks_truncated(path: Path) -> bool:
 
 def _ros1_damage(path: Path) -> str | None:
     """Why rosbags cannot use this ROS 1 bag's index, or None if it looks usable."""
-    from anomap.io.recording.ros1scan import read_index_pos
-
     index_pos = read_index_pos(path)
     size = path.stat().st_size
     if index_pos is None:

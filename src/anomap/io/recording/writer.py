@@ -30,6 +30,7 @@ from anomap.io.recording.encode import (
     serialize,
     typestore_for,
 )
+from anomap.io.recording.folder import FolderWriter
 from anomap.io.recording.writer_base import RecordingWriter, TopicSpec
 
 if TYPE_CHECKING:
@@ -147,8 +148,6 @@ def open_writer(
     Raises InputError when ``path`` exists and ``overwrite`` is False.
     """
     if format == "folder":
-        from anomap.io.recording.folder import FolderWriter
-
         return FolderWriter(path, overwrite=overwrite)
     if format in ("ros1", "ros2-sqlite3", "ros2-mcap"):
         return RosbagWriter(path, format=format, overwrite=overwrite)

@@ -24,7 +24,8 @@ from numpy.typing import NDArray
 from anomap.core.radiometry import raw_to_object_temperature_c
 from anomap.errors import FormatError, InputError
 from anomap.inputs import read_input_bytes
-from anomap.io.thermal.flir import FlirFrame, fff_from_jpeg, parse_fff
+from anomap.io.images import decode_image, decode_tiff
+from anomap.io.thermal.flir import FlirFrame, fff_from_jpeg, has_flir_segments, parse_fff
 from anomap.io.thermal.palette import palette_to_temperature
 from anomap.io.thermal.records import (
     ThermalImage,
@@ -71,8 +72,6 @@ def read_thermal(path: Path | str, *, overrides: ThermalOverrides | None = None)
     data = read_input_bytes(p, what="thermal image")
     name = str(p)
     if data[:2] == b"\xff\xd8":
-        from anomap.io.thermal.flir import has_flir_segments
-
         if has_flir_segments(data):
             return _from_flir(
                 parse_fff(fff_from_jpeg(data, name=name), name=name), ov, p, "flir-jpeg"
@@ -184,8 +183,6 @@ def _check_flir_values(frame: FlirFrame, params: dict[str, float], path: Path) -
 
 
 def _decode_image(data: bytes, name: str) -> NDArray[np.generic]:
-    from anomap.io.images import decode_image
-
     img = decode_image(data, name=name, hint=f"the file is damaged? expected {_EXPECTED}")
     if img.ndim == 3:
         # OpenCV decodes colour as BGR(A); palettes are RGB
@@ -194,8 +191,6 @@ def _decode_image(data: bytes, name: str) -> NDArray[np.generic]:
 
 
 def _read_tiff(data: bytes, name: str) -> NDArray[np.generic]:
-    from anomap.io.images import decode_tiff
-
     return decode_tiff(data, name=name, hint=f"expected {_EXPECTED}")
 
 

@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 
 from anomap.core.radiometry import KELVIN_0C, AtmosphereConstants, PlanckConstants
 from anomap.errors import FormatError
+from anomap.io.images import decode_image, decode_tiff
 
 __all__ = ["FlirFrame", "fff_from_jpeg", "has_flir_segments", "parse_fff"]
 
@@ -147,8 +148,6 @@ def _raw_image(rec: bytes, subtype: int, name: str) -> NDArray[np.uint16]:
     width, height = struct.unpack(order + "HH", rec[2:6])
     body = rec[32:]
     if body[:8] == _PNG_SIG:
-        from anomap.io.images import decode_image
-
         img = decode_image(body, name=f"{name} (FLIR raw PNG)", hint="the file is damaged")
         if img.dtype != np.uint16 or img.ndim != 2:
             msg = f"{name}: FLIR raw PNG cannot be decoded as a 16-bit grey image"
@@ -156,8 +155,6 @@ def _raw_image(rec: bytes, subtype: int, name: str) -> NDArray[np.uint16]:
         # FLIR writes the PNG samples little-endian although PNG is big-endian
         img = img.byteswap()
     elif body[:4] in (b"II*\x00", b"MM\x00*"):
-        from anomap.io.images import decode_tiff
-
         img = decode_tiff(body, name=f"{name} (FLIR raw TIFF)", hint="the file is damaged")
     else:
         count = width * height
