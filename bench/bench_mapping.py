@@ -74,7 +74,7 @@ def kiss_icp_alone(recording: Path, truth: Path, *, site_scale: bool) -> dict[st
     from anomap.io.recording import open_recording
     from anomap.io.trajectory import read_tum
     from anomap.mapping.metrics import ate
-    from anomap.mapping.odometry import resolve_lidar_config
+    from anomap.mapping.odometry import resolve_lidar_config, ring_count
 
     wall, cpu = time.perf_counter(), time.process_time()
     odometry: Any = None
@@ -92,7 +92,9 @@ def kiss_icp_alone(recording: Path, truth: Path, *, site_scale: bool) -> dict[st
                 if site_scale:
                     from anomap.mapping.config import LidarOdometryConfig
 
-                    ours = resolve_lidar_config(LidarOdometryConfig(), points)
+                    ours = resolve_lidar_config(
+                        LidarOdometryConfig(), points, rings=ring_count(scan)
+                    )
                     kiss.data.max_range = ours.max_range_m
                     kiss.mapping.voxel_size = ours.voxel_size_m
                     kiss.mapping.max_points_per_voxel = ours.max_points_per_voxel

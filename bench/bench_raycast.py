@@ -12,8 +12,10 @@ model in the same scene, and what Open3D's speed depends on (``investigation``: 
 threads, rays per call, ray order). Rates are best-of-``--repeat`` wall times, interleaved,
 on a shared machine: ``machine`` gives the load and the BLAS kernel numpy picked.
 
-    .venv/bin/python bench/bench_raycast.py --rays 2000000
-prints one JSON object.
+    .venv/bin/python bench/bench_raycast.py --rays 2000000 [--quick]
+prints one JSON object; per ray set ``wrapper_over_raw`` is the wrapper's best wall time over
+raw Open3D's (goal: <= ``goal_wrapper_over_raw``), ``wrapper_over_raw_cpu`` the same in CPU
+seconds. ``--quick``: only those casts.
 """
 
 from __future__ import annotations
@@ -28,6 +30,9 @@ from functools import partial
 from typing import Any
 
 import numpy as np
+
+#: The issue's goal for the wrapper: at most this many times raw Open3D's time on the same rays.
+GOAL_RATIO = 1.5
 
 
 def _scene() -> Any:
@@ -203,6 +208,9 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--naive-rays", type=int, default=100)
     parser.add_argument("--nthreads", type=int, default=0, help="Embree threads (0: all)")
+    parser.add_argument(
+        "--quick", action="store_true", help="only the casts: no investigation, naive, renders"
+    )
     args = parser.parse_args()
 
     import open3d as o3d
@@ -255,6 +263,8 @@ def main() -> None:
             "wrapper": partial(rc.cast, origin, dirs),
             "refine_off": partial(unrefined.cast, origin, dirs),
             "raw": partial(rc._o3d_scene.cast_rays, tensor, nthreads=args.nthreads),
+            # what the colour camera casts (sensors/rgb.py): unit rays, no refinement
+            "rgb_path": partial(rc.cast, origin, unit, unit=True, refine=False),
         }
         runs = _interleaved(fns, args.repeat)
         wall = {k: min(w for w, _ in v) for k, v in runs.items()}
@@ -264,10 +274,26 @@ def main() -> None:
             "rays_per_cpu_s": round(len(dirs) / min(c for _, c in runs["wrapper"])),
             "rays_per_s_refine_off": round(len(dirs) / wall["refine_off"]),
             "open3d_cast_rays_per_s": round(len(dirs) / wall["raw"]),
+            "open3d_rays_per_cpu_s": round(len(dirs) / min(c for _, c in runs["raw"])),
+            # the issue's goal: the wrapper within 1.5x of raw Open3D on the same rays, same run
+            "wrapper_over_raw": round(wall["wrapper"] / wall["raw"], 2),
+            "wrapper_over_raw_cpu": round(
+                min(c for _, c in runs["wrapper"]) / min(c for _, c in runs["raw"]), 2
+            ),
+            "goal_wrapper_over_raw": GOAL_RATIO,
+            "rgb_path_rays_per_s": round(len(dirs) / wall["rgb_path"]),
+            "rgb_path_over_raw": round(wall["rgb_path"] / wall["raw"], 2),
+            "rgb_path_over_raw_cpu": round(
+                min(c for _, c in runs["rgb_path"]) / min(c for _, c in runs["raw"]), 2
+            ),
             "wrapper_overhead_ms": round(1e3 * (wall["wrapper"] - wall["raw"]), 1),
             "refine_cost_ms": round(1e3 * (wall["wrapper"] - wall["refine_off"]), 1),
         }
     out["cast"] = cast
+    if args.quick:
+        out["machine"]["loadavg_1min_at_end"] = os.getloadavg()[0]
+        print(json.dumps(out, indent=2))
+        return
     out["investigation"] = _investigate(rc, tensors, args.repeat)
 
     # The naive way: brute-force Möller–Trumbore in numpy over every triangle, one ray at a time.

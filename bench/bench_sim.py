@@ -9,8 +9,9 @@ many times and keeps the fastest (the machine is shared: see ``loadavg``); ``--b
 SRC`` runs the same in a subprocess with ``PYTHONPATH=SRC`` (e.g. an export of an older
 commit's ``src``) and reports its figures beside ours.
 
-    .venv/bin/python bench/bench_sim.py --duration 5 --scale 1
-prints one JSON object.
+    .venv/bin/python bench/bench_sim.py --duration 5 --scale 1 [--baseline SRC]
+prints one JSON object; ``default_runs`` sums the per-scene default-run estimates (wall and
+CPU) beside the goals (soffit <= 120 s, the five scenes <= 300 s).
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ def bench_scene(
         result = simulate(config, out)
         runs.append((time.perf_counter() - start, time.process_time() - cpu))
     wall_s, cpu_s = min(runs)
+    load = os.getloadavg()[0]
     insp = result.inspections[0]
     truth_bytes = sum(p.stat().st_size for p in insp.truth.rglob("*") if p.is_file())
     # the default run (the scene's default duration, else the whole route) and the route
@@ -68,10 +70,37 @@ def bench_scene(
         "default_run_s": round(default_s, 1),
         "default_run_gb_est": round(per_s_bytes * default_s / 1e9, 3),
         "default_run_wall_s_est": round(per_s_wall * default_s, 1),
+        "default_run_cpu_s_est": round(cpu_s / insp.duration_s * default_s, 1),
+        "loadavg_1min_at_end": round(load, 2),
         "route_s": round(route_s, 1),
         "route_recording_gb_est": round(per_s_bytes * route_s / 1e9, 3),
         "route_wall_s_est": round(per_s_wall * route_s, 1),
     }
+
+
+#: The issue's goals for the default runs (wall s, this 2-core machine): the soffit's, and the
+#: five scenes' together.
+GOAL_SOFFIT_S = 120.0
+GOAL_TOTAL_S = 300.0
+
+
+def _totals(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """Default-run estimates per scene and summed, beside the goals."""
+    per = {r["scene"]: r["default_run_wall_s_est"] for r in rows}
+    total = round(sum(per.values()), 1)
+    out: dict[str, Any] = {
+        "wall_s_est": per,
+        "cpu_s_est": {r["scene"]: r["default_run_cpu_s_est"] for r in rows},
+        "total_wall_s_est": total,
+        "total_cpu_s_est": round(sum(r["default_run_cpu_s_est"] for r in rows), 1),
+        "goal_total_wall_s": GOAL_TOTAL_S,
+    }
+    if len(rows) == 5:
+        out["total_goal_met"] = total <= GOAL_TOTAL_S
+    if "soffit" in per:
+        out["goal_soffit_wall_s"] = GOAL_SOFFIT_S
+        out["soffit_goal_met"] = per["soffit"] <= GOAL_SOFFIT_S
+    return out
 
 
 def _baseline(src: str, args: argparse.Namespace) -> Any:
@@ -131,6 +160,7 @@ def main() -> None:
             "blas_env": {k: v for k, v in os.environ.items() if k.startswith("OPENBLAS_")},
         },
         "scenes": rows,
+        "default_runs": _totals(rows),
     }
     if args.baseline:
         base = _baseline(args.baseline, args)
@@ -145,6 +175,7 @@ def main() -> None:
             for r in rows
             if r["scene"] in by_scene
         }
+        report["baseline_default_runs"] = base["default_runs"]
     sys.stdout.write(json.dumps(report, indent=2) + "\n")
 
 

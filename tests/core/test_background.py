@@ -2,13 +2,20 @@
 
 from __future__ import annotations
 
+import os
 import warnings
 
 import pytest
 
 from anomap.core import background
 from anomap.core.background import beside
-from anomap.errors import DamagedRecordingWarning, DataQualityWarning, InputError, warn_once
+from anomap.errors import (
+    AnomapWarning,
+    DamagedRecordingWarning,
+    DataQualityWarning,
+    InputError,
+    warn_once,
+)
 
 
 def _warn_and_add(a: int, b: int) -> int:
@@ -76,3 +83,18 @@ def test_serial_runs_in_the_caller() -> None:
         with pytest.raises(InputError):
             later()
     assert [str(w.message) for w in caught] == ["about to fail"]
+
+
+def _die_in_a_worker(x: int) -> int:
+    import multiprocessing
+
+    if multiprocessing.parent_process() is not None:
+        os._exit(3)
+    return 2 * x
+
+
+def test_a_worker_that_dies_falls_back_to_this_process(two_cores: None) -> None:
+    with background.Worker(parallel=True) as worker:
+        later = worker.submit(_die_in_a_worker, 21)
+        with pytest.warns(AnomapWarning, match="uses one core"):
+            assert later() == 42

@@ -176,3 +176,17 @@ def test_floor_and_ceiling_filter_for_registration(stream: Stream) -> None:
     # TA-Mapping: registration on the walls only, between 0.3 m below and 1.5 m above the sensor
     result = odometry(stream, z_limits_m=(-0.3, 1.5))
     assert ate_m(result) < 0.05
+
+
+def test_points_per_voxel_follow_the_beam_count() -> None:
+    from anomap.mapping.odometry import points_per_voxel
+
+    rng = np.random.default_rng(0)
+    points = rng.normal(size=(2000, 3)) * 3.0
+    assert resolve_lidar_config(LidarOdometryConfig(), points).max_points_per_voxel == 5
+    assert resolve_lidar_config(LidarOdometryConfig(), points, rings=16).max_points_per_voxel == 5
+    assert resolve_lidar_config(LidarOdometryConfig(), points, rings=32).max_points_per_voxel == 2
+    assert points_per_voxel(64) == 2 and points_per_voxel(128) == 2
+    # a user's value is kept
+    cfg = LidarOdometryConfig(max_points_per_voxel=20)
+    assert resolve_lidar_config(cfg, points, rings=32).max_points_per_voxel == 20

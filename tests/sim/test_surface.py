@@ -209,3 +209,54 @@ def test_bounded_patch_evaluation_equals_the_plain_one() -> None:
     np.testing.assert_array_equal(surface.surface_temperature_c(s, ids, p), expected_t)
     np.testing.assert_array_equal(surface.in_patch(s, ids, p), hit_any)
     assert hit_any.sum() > 500 and np.isnan(expected_t[3])
+
+
+def _polygon_weight_every_point(patch: SurfacePatch, points: np.ndarray) -> np.ndarray:
+    """The polygon weight with every edge tested against every point near the plane (the
+    reference for surface's bucketed edges)."""
+    centre, normal, e1, e2, q_poly, _ = surface._polygon_geometry(patch)
+    out = np.zeros(points.shape[0])
+    rel = points - centre
+    near = np.flatnonzero(
+        np.abs(surface._dot(rel, normal)) <= surface.POLYGON_PLANE_TOLERANCE_M + patch.edge_m
+    )
+    rel = rel[near]
+    qx, qy = surface._dot(rel, e1), surface._dot(rel, e2)
+    q = np.stack([qx, qy], axis=1)
+    inside = np.zeros(near.size, dtype=bool)
+    dist = np.full(near.size, np.inf)
+    reach = max(patch.edge_m, 0.0) / 2.0 + surface._margin_m(q_poly)
+    k_n = q_poly.shape[0]
+    for k in range(k_n):
+        a, b = q_poly[k], q_poly[(k + 1) % k_n]
+        crosses = np.flatnonzero((a[1] > qy) != (b[1] > qy))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x_at = a[0] + (qy[crosses] - a[1]) * (b[0] - a[0]) / (b[1] - a[1])
+        inside[crosses] ^= qx[crosses] < x_at
+        lo, hi = np.minimum(a, b) - reach, np.maximum(a, b) + reach
+        close = np.flatnonzero((qx >= lo[0]) & (qx <= hi[0]) & (qy >= lo[1]) & (qy <= hi[1]))
+        dist[close] = np.minimum(dist[close], surface._segment_distance(q[close], a, b))
+    out[near] = surface._soft_inside(np.where(inside, dist, -dist), patch.edge_m)
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_polygon_weight_with_bucketed_edges_equals_every_edge_on_every_point(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    k = int(rng.integers(3, 30))
+    ang = np.sort(rng.uniform(0.0, 2.0 * np.pi, k))
+    rad = rng.uniform(0.2, 1.0, k)
+    poly = np.stack([rad * np.cos(ang), rad * np.sin(ang), 0.003 * rng.normal(size=k)], axis=1)
+    if seed % 2:
+        poly[:, 1] = np.round(poly[:, 1], 1)  # horizontal edges, vertices level with points
+    edge = float(rng.choice([0.0, 0.05, 0.4]))
+    patch = SurfacePatch(WALL, "polygon", polygon=tuple(map(tuple, poly)), edge_m=edge)
+    p = rng.uniform(-1.5, 1.5, (20000, 3))
+    p[:, 2] *= 0.02
+    p[:200] = poly[rng.integers(0, k, 200)]  # on the vertices
+    p[200:300, 1] = np.round(p[200:300, 1], 1)
+    p[300:310] = np.nan
+    p[310:320, 1] = np.inf
+    np.testing.assert_array_equal(
+        surface.patch_weight(patch, p), _polygon_weight_every_point(patch, p)
+    )

@@ -10,6 +10,11 @@ hold threads (Open3D, KISS-ICP's TBB pool) that a fork would copy in an undefine
     thermal = label("thermal")
     acoustic = later()                                 # waits; re-raises the worker's error
 
+:class:`Worker` is the same worker started early and used for several calls: ``anomap
+inspect`` starts it with the run, so that its start (a fresh interpreter importing numpy and
+anomap) overlaps the odometry; it then maps the later part of the LiDAR sweeps (the map pass) and
+labels the acoustic camera.
+
 The worker's warnings come back with its result and are raised again in the caller, so the
 caller's filters and printer (the CLI's one line per warning) apply to them as to its own.
 """
@@ -59,6 +64,87 @@ def beside(fn: Callable[..., _T], /, *args: Any, parallel: bool = True) -> Calla
         return value
 
     return result
+
+
+class Worker:
+    """One spawned worker process started now and used later, so that its start (a fresh
+    interpreter importing numpy and anomap, ~1 s) overlaps the caller's own work:
+
+        with Worker("anomap.mapping.map_builder", parallel=True) as worker:
+            ...                                   # the worker starts and imports meanwhile
+            later = worker.submit(fn, *args)      # runs in the worker
+            mine = fn(*other_args)                # runs here at the same time
+            theirs = later()
+
+    Calls run one after the other in the order submitted. Serial (``parallel`` false, or one
+    core), :meth:`submit` defers ``fn(*args)`` to the call of the returned function, as
+    :func:`beside` does. :meth:`close` (the ``with`` block's end) waits for the worker to exit.
+    """
+
+    def __init__(self, *imports: str, parallel: bool = True) -> None:
+        import multiprocessing
+
+        # never from inside a worker: a script without a __main__ guard re-runs in its workers
+        self.parallel = parallel and free_cores() >= 2 and multiprocessing.parent_process() is None
+        self._pool: Any = None
+        if self.parallel:
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._pool = ProcessPoolExecutor(
+                max_workers=1, mp_context=multiprocessing.get_context("spawn")
+            )
+            self._pool.submit(_import, imports)
+
+    def submit(self, fn: Callable[..., _T], /, *args: Any) -> Callable[[], _T]:
+        """Start ``fn(*args)`` in the worker (it and ``args`` must pickle); the returned
+        function gives its result, or raises its exception (the worker's warnings re-raised
+        here first), exactly once."""
+        if self._pool is None:
+            return lambda: fn(*args)
+        from concurrent.futures.process import BrokenProcessPool
+
+        future = self._pool.submit(_with_warnings, fn, *args)
+
+        def result() -> _T:
+            try:
+                value, caught = future.result()
+            except BrokenProcessPool:
+                # the worker did not start or died (e.g. a script calling anomap without
+                # `if __name__ == "__main__":`, which a spawned process runs again): do it here
+                warn_once(
+                    "the worker process failed, so this run uses one core; a script that "
+                    'calls anomap should do so under `if __name__ == "__main__":`',
+                    AnomapWarning,
+                    key="worker-broken",
+                )
+                return fn(*args)
+            except BaseException as err:
+                _reemit(getattr(err, _WARNINGS_ATTR, []))
+                raise
+            _reemit(caught)
+            out: _T = value
+            return out
+
+        return result
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def __enter__(self) -> Worker:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _import(modules: tuple[str, ...]) -> None:
+    """In a new worker: the modules its calls will need, imported while the caller works."""
+    import importlib
+
+    for name in modules:
+        importlib.import_module(name)
 
 
 #: A worker's warnings, as (message, category, filename, lineno).

@@ -33,7 +33,7 @@ from anomap.change.against_baselines import (
 )
 from anomap.config.base import StageModel
 from anomap.config.loading import load_model
-from anomap.core.background import beside
+from anomap.core.background import Worker
 from anomap.core.camera import CameraModel
 from anomap.core.pointcloud import PointCloud
 from anomap.core.recording import Recording
@@ -172,10 +172,11 @@ class InspectConfig(StageModel):
     defects: DefectsConfig = Field(default_factory=DefectsConfig)
     change: ChangeInspectConfig = Field(default_factory=ChangeInspectConfig)
     parallel: bool = True
-    """Label the acoustic camera in a worker process while the thermal camera labels in this
-    one (when the machine has two cores or more): the two read the same map independently, and
-    on the 2-core reference machine this takes the acoustic labeling off the critical path.
-    False: one after the other, in this process."""
+    """Use a second core (when the machine has two or more): one worker process, started with
+    the run so that its start overlaps the odometry, maps the later part of the LiDAR sweeps
+    (the map pass, ``anomap map``'s pass 2) and then labels the acoustic camera while the
+    thermal camera labels in this process (the two read the same map independently). The
+    outputs are the same. False: everything one after the other, in this process."""
 
     @classmethod
     def from_options(
@@ -357,16 +358,28 @@ def run_inspection(
     _check_defect_camera(cfg.defects, rig_model)
     clock = StepClock()
     fused: FusionResult
-    # outputs: built in a staging folder beside out, moved in complete as the block ends
-    with staged_output_dir(out, merge=(*OUTPUT_FILES, *OPTIONAL_OUTPUT_FILES)) as staging:
+    # outputs: built in a staging folder beside out, moved in complete as the block ends;
+    # the second core's worker starts now and imports while the odometry runs
+    with (
+        staged_output_dir(out, merge=(*OUTPUT_FILES, *OPTIONAL_OUTPUT_FILES)) as staging,
+        Worker("anomap.jobs.inspect", parallel=cfg.parallel) as worker,
+    ):
         # 0. the trajectory and the dense map from the LiDAR (TA-Mapping Sec. 4.2; anomap map)
-        mapped, cloud = _map(recording_path, rig_model, staging, cfg, progress)
+        mapped, cloud = _map(recording_path, rig_model, staging, cfg, progress, worker)
         clock.lap("mapping")
         with open_recording(recording_path) as recording:
             resolution = resolve_rig(recording, rig_model)
             # 1. projection: thermal and acoustic images onto the map points (Sec. 4.1)
             thermal, acoustic = _project(
-                recording_path, recording, resolution, rig_model, mapped, cloud, cfg, progress
+                recording_path,
+                recording,
+                resolution,
+                rig_model,
+                mapped,
+                cloud,
+                cfg,
+                progress,
+                worker,
             )
             clock.lap("labeling")
             # 2.-3. alarms per modality, reflections out, colour code, findings (Sec. 4.3-4.4)
@@ -442,10 +455,17 @@ def _map(
     staging: Path,
     cfg: InspectConfig,
     progress: InspectProgress | None,
+    worker: Worker,
 ) -> tuple[MappingResult, PointCloud]:
     """``anomap map`` into ``staging/mapping`` and the map it wrote."""
     mapped = run_mapping(
-        recording_path, rig, staging / "mapping", config=cfg.mapping, progress=progress
+        recording_path,
+        rig,
+        staging / "mapping",
+        config=cfg.mapping,
+        progress=progress,
+        parallel=cfg.parallel,
+        worker=worker,
     )
     return mapped, read_point_cloud(staging / "mapping" / "map.ply")
 
@@ -459,10 +479,11 @@ def _project(
     cloud: PointCloud,
     cfg: InspectConfig,
     progress: InspectProgress | None,
+    worker: Worker,
 ) -> tuple[Labels | None, Labels | None]:
-    """The thermal and the acoustic camera's labels; the acoustic camera in a worker beside
+    """The thermal and the acoustic camera's labels; the acoustic camera in the worker beside
     this process (``cfg.parallel``), reading the recording on its own."""
-    acoustic_later = beside(
+    acoustic_later = worker.submit(
         _label_recording,
         recording_path,
         rig,
@@ -470,7 +491,6 @@ def _project(
         mapped.trajectory,
         cloud.positions,
         cfg,
-        parallel=cfg.parallel,
     )
     thermal = _label(
         recording, resolution, rig, "thermal", mapped.trajectory, cloud.positions, cfg, progress

@@ -13,10 +13,15 @@ stops (odometry lost) leaves ``out`` as it was.
 
 The map frame is the base frame at the first sweep, levelled by gravity when there is an IMU
 (z up, REP 103). With ``poses: recording`` it is the frame the recording's poses are in.
+
+On two cores or more (``parallel``) the LiDAR map pass is split by sweeps: a worker process,
+started before the odometry, maps the later sweeps while this one maps the first, and their voxel
+sums are merged (the same map; docs/performance.md).
 """
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -27,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from anomap.config.loading import load_model
+from anomap.core.background import Worker
 from anomap.core.pointcloud import PointCloud
 from anomap.core.recording import Recording
 from anomap.core.records import ImageRecord, ImuRecord, ScanRecord
@@ -41,10 +47,10 @@ from anomap.io.pointcloud import write_point_cloud
 from anomap.io.recording import open_recording
 from anomap.io.trajectory import read_tum, write_tum
 from anomap.io.yamlfile import save_yaml
-from anomap.mapping.config import MapJobConfig
+from anomap.mapping.config import MapConfig, MapJobConfig
 from anomap.mapping.keyframes import Keyframe
 from anomap.mapping.loop_closure import resolve_loop_config
-from anomap.mapping.map_builder import VoxelMap, deskew_points, range_mask
+from anomap.mapping.map_builder import VoxelMap, VoxelPart, deskew_points, range_mask
 from anomap.mapping.metrics import ate, rpe
 from anomap.mapping.odometry import run_lidar_odometry
 from anomap.mapping.pose_graph import apply_keyframe_corrections
@@ -152,8 +158,33 @@ def run_mapping(
     config: MapJobConfig | None = None,
     truth_path: Path | str | None = None,
     progress: MappingProgress | None = None,
+    parallel: bool = True,
+    worker: Worker | None = None,
 ) -> MappingResult:
-    """Map a recording (see the module doc); raises MappingError when the odometry is lost."""
+    """Map a recording (see the module doc); raises MappingError when the odometry is lost.
+
+    parallel: the map pass (pass 2) over the LiDAR sweeps on two cores, the later part in a
+    worker process started before the odometry (so that its start overlaps it); the map is the
+    same. worker: that process, given by a caller that uses it afterwards (``anomap inspect``);
+    else one is started here and closed at the end.
+    """
+    with contextlib.ExitStack() as stack:
+        return _run_mapping(
+            recording_path, rig, out_dir, config, truth_path, progress, parallel, worker, stack
+        )
+
+
+def _run_mapping(
+    recording_path: Path | str,
+    rig: Rig | Path | str,
+    out_dir: Path | str,
+    config: MapJobConfig | None,
+    truth_path: Path | str | None,
+    progress: MappingProgress | None,
+    parallel: bool,
+    worker: Worker | None,
+    stack: contextlib.ExitStack,
+) -> MappingResult:
     started = time.perf_counter()
     config = config or MapJobConfig()
     out = Path(out_dir)
@@ -166,6 +197,8 @@ def run_mapping(
         # 1. the rig checked against the recording: which sensors, with which extrinsics
         resolution = _resolve(recording, rig, progress)
         source = choose_pose_source(config, resolution)
+        if worker is None and parallel and source == "lidar":
+            worker = stack.enter_context(Worker(*_WORKER_IMPORTS))
         clock.lap("rig")
         # 2. online odometry (or the recording's own poses), pass 1 over the recording
         track = _track(recording, resolution, source, config, progress)
@@ -185,7 +218,14 @@ def run_mapping(
         # 5. the dense map from every sweep at the refined poses, pass 2
         map_dropped = DroppedFrames()
         cloud = _build_map(
-            recording, resolution, track, sensor_trajectory, config, progress, map_dropped
+            recording,
+            resolution,
+            track,
+            sensor_trajectory,
+            config,
+            progress,
+            map_dropped,
+            worker if parallel else None,
         )
         clock.lap("map")
     # both passes read the same depth frames: each frame counts once
@@ -616,6 +656,7 @@ def _build_map(
     config: MapJobConfig,
     progress: MappingProgress | None,
     dropped: DroppedFrames,
+    worker: Worker | None = None,
 ) -> PointCloud:
     cfg = config.map
     voxels = VoxelMap(cfg.voxel_size_m)
@@ -638,12 +679,70 @@ def _build_map(
     lidar_cfg = track.resolved.get("lidar_odometry")
     max_range = cfg.max_range_m or (lidar_cfg.max_range_m if lidar_cfg is not None else None)
     period = int(np.median(np.diff(track.stamps_ns))) if track.stamps_ns.size > 1 else _NS // 10
-    posed = set(track.stamps_ns.tolist())
-    for n, scan in enumerate(_records(recording, [sensor.topic], ScanRecord)):
+    sweeps = _Sweeps(sensor.topic, track.stamps_ns, trajectory, cfg, max_range, period)
+    # two cores: the sweeps from `split` on in the worker (it reads the recording on its own,
+    # decoding the sweeps before `split` too, so it takes fewer), the first ones here
+    split = round(_MAIN_SHARE * total) if total is not None else 0
+    if worker is None or not worker.parallel or split < _MIN_SPLIT_SWEEPS:
+        _add_sweeps(voxels, recording, sweeps, 0, None, report, total)
+        return voxels.to_cloud(cfg)
+    later = worker.submit(_map_part, recording.path, sweeps, split, voxels.voxel_m)
+    _add_sweeps(voxels, recording, sweeps, 0, split, report, total)
+    voxels.merge(later())
+    return voxels.to_cloud(cfg)
+
+
+#: The modules a map-pass worker imports while the odometry runs.
+_WORKER_IMPORTS = ("anomap.jobs.map",)
+#: The share of the sweeps the main process maps when the map pass runs on two cores: the
+#: worker also decodes the sweeps it skips (~1/6 of a sweep's cost), so it takes fewer.
+_MAIN_SHARE = 0.55
+#: Fewer sweeps than this are mapped in one process (a worker would not pay back its transfer).
+_MIN_SPLIT_SWEEPS = 20
+
+
+@dataclass(frozen=True, slots=True)
+class _Sweeps:
+    """What the map pass needs of the run to map LiDAR sweeps (pickles, for a worker)."""
+
+    topic: str
+    stamps_ns: NDArray[np.int64]  # the sweeps the odometry posed
+    trajectory: Trajectory  # refined sensor poses
+    config: MapConfig
+    max_range_m: float | None
+    period_ns: int
+
+
+def _map_part(recording_path: Path, sweeps: _Sweeps, start: int, voxel_m: float) -> VoxelPart:
+    """In the worker: the sweeps from index ``start`` on, mapped on their own."""
+    voxels = VoxelMap(voxel_m)
+    with open_recording(recording_path) as recording:
+        _add_sweeps(voxels, recording, sweeps, start, None, None, None)
+    return voxels.part()
+
+
+def _add_sweeps(
+    voxels: VoxelMap,
+    recording: Recording,
+    sweeps: _Sweeps,
+    start: int,
+    stop: int | None,
+    report: Callable[[int, int | None], None] | None,
+    total: int | None,
+) -> None:
+    """The topic's sweeps ``start <= index < stop`` (in log order) added to ``voxels``."""
+    cfg = sweeps.config
+    posed = set(sweeps.stamps_ns.tolist())
+    period = sweeps.period_ns
+    max_range = sweeps.max_range_m
+    trajectory = sweeps.trajectory
+    for n, scan in enumerate(_records(recording, [sweeps.topic], ScanRecord)):
+        if stop is not None and n >= stop:
+            break
         if report is not None:
             report(n, total)
-        if scan.stamp_ns not in posed:
-            continue  # a sweep the odometry skipped (no points, time went back)
+        if n < start or scan.stamp_ns not in posed:
+            continue  # another process's sweep, or one the odometry skipped
         cloud = scan.cloud
         keep = range_mask(cloud.positions, min_m=cfg.min_range_m, max_m=max_range)
         if not bool(keep.any()):
@@ -669,7 +768,6 @@ def _build_map(
             origin,
             np.asarray(intensity, dtype=np.float64)[keep][ok] if intensity is not None else None,
         )
-    return voxels.to_cloud(cfg)
 
 
 def _quality(

@@ -54,7 +54,7 @@ from typing import Any, Literal, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from anomap.core.camera import CameraModel
+from anomap.core.camera import CameraModel, PinholeCamera
 from anomap.errors import InputError
 
 FloatArray = NDArray[np.float64]
@@ -204,7 +204,7 @@ def project_image_to_points(
     x, y, z, rho = _camera_frame(pts, T)
     with np.errstate(invalid="ignore"):
         eligible = np.isfinite(rho) & (rho >= min_range_m)
-    uv, _ = camera.project(np.stack([x, y, z], axis=1))
+    uv = _project_front(camera, x, y, z)
     own = _own_pixels(uv, W, H)
     labellable = eligible & (own >= 0)
     if max_range_m is not None:
@@ -302,6 +302,21 @@ def _chord2(
     dz = uz - rays[:, 2]
     out: FloatArray = dx * dx + dy * dy + dz * dz
     return out
+
+
+def _project_front(camera: CameraModel, x: FloatArray, y: FloatArray, z: FloatArray) -> FloatArray:
+    """(N, 2) pixel coordinates of the optical-frame points (NaN outside the model's domain).
+    A pinhole camera's domain is z > 0: only the points in front go through its model (about
+    half of a map is behind any one view); other models (double sphere, wider than 180 deg)
+    take every point."""
+    if not isinstance(camera, PinholeCamera):
+        uv, _ = camera.project(np.stack([x, y, z], axis=1))
+        return uv
+    front = np.flatnonzero(z > 0)
+    uv = np.full((z.shape[0], 2), np.nan)
+    if front.size:
+        uv[front], _ = camera.project(np.stack([x[front], y[front], z[front]], axis=1))
+    return uv
 
 
 def _own_pixels(uv: FloatArray, width: int, height: int) -> IntArray:

@@ -46,10 +46,13 @@ class LidarOdometryConfig(StageModel):
     error is weighed at this lever arm), so a nominal 100 m would inflate it indoors."""
     min_range_m: NonNegativeFloat = 0.3
     """Nearer returns (the robot's own body, the sensor's blind zone) are dropped."""
-    max_points_per_voxel: Annotated[int, Field(ge=1)] = 5
+    max_points_per_voxel: Annotated[int, Field(ge=1)] | None = None
     """Points per local-map voxel. KISS-ICP's 20 fill each voxel with the same ring lines seen
     from a few cm apart; ICP then matches rings to rings and under-estimates motion (sample room,
-    20 s: 14 cm drift with 20, 1.3 cm with 5)."""
+    20 s: 14 cm drift with 20, 1.3 cm with 5). None: from the first sweep's beams,
+    ``clip(round(80 / rings), 2, 5)``: 5 for 16 beams, 2 for 32 or more, whose rings lie
+    closer (machine room, OS1-32 at 1 m/s: 6.3 cm ATE with 5, 2.5 cm with 2; VLP-16 1.5 cm
+    with 5; docs/mapping.md); 5 when the sweep has no ``ring`` field."""
     initial_threshold_m: PositiveFloat | None = None
     """Correspondence threshold until the robot has moved. None: 2 voxels (KISS-ICP: 2.0 m with
     its 1 m voxels)."""
@@ -62,6 +65,14 @@ class LidarOdometryConfig(StageModel):
     """Rotation prior for deskewing and ICP's initial guess. ``orientation``: from the IMU
     quaternion (TA-Mapping, Sec. 4.2); ``gyro``: integrated angular rate; ``auto``: the quaternion
     when the IMU sends one, else the gyro; ``none``: KISS-ICP's constant velocity."""
+    gyro_bias_gain: float = Field(0.0, ge=0, le=1)
+    """Online gyro-bias estimation (``gyro`` prior): after each registered sweep the bias
+    estimate moves this fraction of the way to the rate that turns the IMU's rotation between
+    sweeps into the registration's (an exponential mean over ~1 / gain sweeps; 0.1 is a
+    sensible value). Off by default: consumer IMUs start with 0.5-5 deg/s of bias
+    (ICM-20948 / BMI085 zero-rate offset), but ICP corrects the prior and the deskewing error
+    (<= 0.5 deg over a sweep) did not matter: machine room, VLP-16 at 1 m/s, ~4 deg/s yaw bias:
+    1.49 cm ATE without, 1.58 cm with gain 0.1 (docs/mapping.md)."""
     z_limits_m: tuple[float, float] | None = None
     """Floor/ceiling filter for registration (TA-Mapping, Sec. 4.2): keep points whose height above
     the sensor, in the gravity-levelled frame, lies in [low, high] m. Off by default: in a room

@@ -104,12 +104,14 @@ def relative_rotation(
     *,
     mode: Literal["orientation", "gyro"] = "gyro",
     max_gap_ns: int = MAX_IMU_GAP_NS,
+    gyro_bias_rad_s: FloatArray | None = None,
 ) -> FloatArray | None:
     """Rotation ``R_imu(t0)_imu(t1)`` of the IMU frame from ``t0_ns`` to ``t1_ns`` (3, 3).
 
     mode: ``orientation`` composes the SLERPed orientations at t0 and t1,
         ``R = R_w_imu(t0)^T R_w_imu(t1)``; ``gyro`` integrates the angular rate (midpoint rule,
-        the rate linearly interpolated between samples).
+        the rate linearly interpolated between samples), less ``gyro_bias_rad_s`` (3,) when
+        given (the odometry's running estimate of the turn-on bias).
     Returns None when the samples do not cover [t0, t1] or have a gap wider than ``max_gap_ns``
     inside it (the caller then falls back to its motion model).
     """
@@ -138,6 +140,8 @@ def relative_rotation(
     mid = 0.5 * (grid[1:] + grid[:-1])
     ts = st.astype(np.float64)
     w = np.stack([np.interp(mid, ts, imu.gyro_rad_s[:, k]) for k in range(3)], axis=1)
+    if gyro_bias_rad_s is not None:
+        w = w - np.asarray(gyro_bias_rad_s, dtype=np.float64)[None, :]
     steps = rotvec_to_R(w * (np.diff(grid) * 1e-9)[:, None])
     out = np.eye(3)
     for step in steps:

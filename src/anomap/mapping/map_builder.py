@@ -130,6 +130,18 @@ class _Chunk:
     scans: NDArray[np.int64]
 
 
+@dataclass(frozen=True, slots=True)
+class VoxelPart:
+    """Voxel sums of some sweeps (:meth:`VoxelMap.part`): keys (M,) sorted and unique, sums
+    (M, 8) x y z intensity vx vy vz points, scans (M,) sweeps per voxel."""
+
+    keys: NDArray[np.int64]
+    sums: FloatArray
+    scans: NDArray[np.int64]
+    has_intensity: bool = False
+    sweeps: int = 0
+
+
 def _reduce(chunks: list[_Chunk]) -> _Chunk:
     """Chunks summed per key into one, keys sorted and unique.
 
@@ -210,6 +222,26 @@ class VoxelMap:
         if len(self._runs) > 1:
             self._runs = [_reduce(self._runs)]
         return self._runs[0] if self._runs else None
+
+    def part(self) -> VoxelPart:
+        """The sweeps added so far, in one run: what a worker that mapped some of the sweeps
+        sends back to be merged (:meth:`merge`)."""
+        chunk = self._map()
+        if chunk is None:
+            empty = np.zeros(0, dtype=np.int64)
+            return VoxelPart(empty, np.zeros((0, 8)), empty.copy())
+        return VoxelPart(chunk.keys, chunk.sums, chunk.scans, self.has_intensity, self.sweeps)
+
+    def merge(self, part: VoxelPart) -> None:
+        """Add the voxels of sweeps mapped elsewhere (another :class:`VoxelMap` of the same
+        voxel size, :meth:`part`): the map is the one all the sweeps would have made here."""
+        if part.keys.shape[0]:
+            self._merge()
+            # the part as one more run, the largest first (as the runs' merge expects)
+            self._runs.append(_Chunk(part.keys, part.sums, part.scans))
+            self._runs.sort(key=lambda c: -len(c.keys))
+        self.has_intensity |= part.has_intensity
+        self.sweeps += part.sweeps
 
     def __len__(self) -> int:
         chunk = self._map()

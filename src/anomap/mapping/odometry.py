@@ -50,6 +50,9 @@ FloatArray = NDArray[np.float64]
 ProgressCallback = Callable[[int, int | None], None]
 
 _NS = 1_000_000_000
+#: A sweep whose registration and IMU disagree by more than this rate says nothing about the bias
+#: (a bad match, a dropped sample): it does not update the estimate.
+_MAX_BIAS_STEP_DEG_S = 10.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -62,12 +65,15 @@ def scan_ranges(points: FloatArray) -> FloatArray:
     return out
 
 
-def resolve_lidar_config(config: LidarOdometryConfig, points: FloatArray) -> LidarOdometryConfig:
+def resolve_lidar_config(
+    config: LidarOdometryConfig, points: FloatArray, *, rings: int | None = None
+) -> LidarOdometryConfig:
     """``config`` with its scale-dependent ``None`` fields set from a first scan (N, 3).
 
     The site's scale is the range distribution of the first sweep: the 95th percentile sets the
     voxel (``voxel_range_divisor``), the 99th the max range. KISS-ICP derives both from the
-    sensor's nominal range instead, which indoors is ten times the site.
+    sensor's nominal range instead, which indoors is ten times the site. ``rings``: the sweep's
+    number of beams (distinct ``ring`` values), which sets ``max_points_per_voxel``.
     """
     ranges = scan_ranges(points)
     ranges = ranges[np.isfinite(ranges) & (ranges > config.min_range_m)]
@@ -83,9 +89,33 @@ def resolve_lidar_config(config: LidarOdometryConfig, points: FloatArray) -> Lid
     if max_range is None:
         max_range = round(max(1.5 * p99, 10.0 * voxel), 2)
     threshold = config.initial_threshold_m or round(2.0 * voxel, 3)
+    per_voxel = config.max_points_per_voxel
+    if per_voxel is None:
+        per_voxel = _DEFAULT_POINTS_PER_VOXEL if not rings else points_per_voxel(rings)
     return config.model_copy(
-        update={"voxel_size_m": voxel, "max_range_m": max_range, "initial_threshold_m": threshold}
+        update={
+            "voxel_size_m": voxel,
+            "max_range_m": max_range,
+            "initial_threshold_m": threshold,
+            "max_points_per_voxel": per_voxel,
+        }
     )
+
+
+_DEFAULT_POINTS_PER_VOXEL = 5
+
+
+def points_per_voxel(rings: int) -> int:
+    """Local-map points per voxel for a LiDAR of ``rings`` beams (LidarOdometryConfig)."""
+    return int(np.clip(round(80 / max(rings, 1)), 2, _DEFAULT_POINTS_PER_VOXEL))
+
+
+def ring_count(scan: ScanRecord) -> int | None:
+    """Distinct ``ring`` values of a sweep (None without the field)."""
+    ring = scan.cloud.fields.get("ring")
+    if ring is None or ring.ndim != 1 or ring.size == 0:
+        return None
+    return int(np.unique(ring).size)
 
 
 def scale_motion(T: FloatArray, factor: float) -> FloatArray:
@@ -98,6 +128,43 @@ def scale_motion(T: FloatArray, factor: float) -> FloatArray:
         Rotation.from_matrix(T[:3, :3]).as_rotvec() * factor
     ).as_matrix()
     out[:3, 3] = T[:3, 3] * factor
+    return out
+
+
+def rotation_vector(R: FloatArray) -> FloatArray:
+    """Rotation vector (3,) of the rotation matrix ``R`` (3, 3)."""
+    from scipy.spatial.transform import Rotation
+
+    out: FloatArray = Rotation.from_matrix(R).as_rotvec()
+    return out
+
+
+def predict_motion(
+    last_delta: FloatArray,
+    factor: float,
+    R_lidar: FloatArray | None,
+    T_base_lidar: FloatArray | None,
+) -> FloatArray:
+    """The LiDAR's motion (4, 4) over an interval ``factor`` times the last one.
+
+    Constant velocity of the *body* (``base_link``), not of the LiDAR: a LiDAR mounted above
+    the body's centre also moves with every roll and pitch of the body (the lever arm), which
+    flips with each gait cycle and is no velocity to carry over. So the last motion is moved
+    into the body frame, its translation scaled, the rotation set (``R_lidar``: the IMU's, in
+    the LiDAR frame; None: the last rotation scaled), and the motion moved back.
+    """
+    if T_base_lidar is None:
+        own = scale_motion(last_delta, factor)
+        if R_lidar is not None:
+            own[:3, :3] = R_lidar
+        return own
+    T_lidar_base = invert_T(T_base_lidar)
+    body = T_base_lidar @ last_delta @ T_lidar_base
+    pred = scale_motion(body, factor)
+    if R_lidar is not None:
+        R_bl = T_base_lidar[:3, :3]
+        pred[:3, :3] = R_bl @ R_lidar @ R_bl.T
+    out: FloatArray = T_lidar_base @ pred @ T_base_lidar
     return out
 
 
@@ -174,10 +241,16 @@ class LidarOdometry:
 
     config: a resolved :class:`LidarOdometryConfig` (:func:`resolve_lidar_config`).
     R_level_odom: (3, 3) gravity levelling of the odom frame, for ``z_limits_m``.
+    T_base_lidar: (4, 4) the LiDAR on the body; with it the motion model is the body's
+        (:func:`predict_motion`), without it the LiDAR's.
     """
 
     def __init__(
-        self, config: LidarOdometryConfig, *, R_level_odom: FloatArray | None = None
+        self,
+        config: LidarOdometryConfig,
+        *,
+        R_level_odom: FloatArray | None = None,
+        T_base_lidar: FloatArray | None = None,
     ) -> None:
         from kiss_icp.config import KISSConfig  # type: ignore[import-untyped]
         from kiss_icp.mapping import get_voxel_hash_map  # type: ignore[import-untyped]
@@ -194,7 +267,7 @@ class LidarOdometry:
         kiss.data.min_range = config.min_range_m
         kiss.data.deskew = config.deskew
         kiss.mapping.voxel_size = config.voxel_size_m
-        kiss.mapping.max_points_per_voxel = config.max_points_per_voxel
+        kiss.mapping.max_points_per_voxel = config.max_points_per_voxel or _DEFAULT_POINTS_PER_VOXEL
         kiss.adaptive_threshold.initial_threshold = config.initial_threshold_m or 2.0
         kiss.adaptive_threshold.min_motion_th = config.min_motion_m
         kiss.registration.max_num_threads = config.threads
@@ -205,6 +278,7 @@ class LidarOdometry:
         self._voxel = config.voxel_size_m
         self._occupancy = Occupancy(config.voxel_size_m)
         self._R_level_odom = np.eye(3) if R_level_odom is None else R_level_odom
+        self._T_base_lidar = T_base_lidar
         self.last_pose = np.eye(4)  # T_odom_lidar at the end of the last sweep
         self.last_delta = np.eye(4)  # its motion over the last interval
         self._last_end_ns: int | None = None
@@ -281,19 +355,27 @@ class LidarOdometry:
 
         # 2. motion prediction: constant velocity scaled to the gap, rotation from the IMU
         first = self._last_end_ns is None
-        delta_pred = np.eye(4) if first else scale_motion(self.last_delta, dt_s / self._last_dt_s)
-        delta_sweep = (
-            np.eye(4) if first else scale_motion(self.last_delta, span_s / self._last_dt_s)
-        )
+        R_sweep = R_step = None
         imu_used = False
         if rotation_prior is not None:
             R_sweep = rotation_prior(t_min_ns, end_ns) if use_times else np.eye(3)
             R_step = None if first else rotation_prior(self._last_end_ns or 0, end_ns)
-            if R_sweep is not None and (first or R_step is not None):
-                delta_sweep[:3, :3] = R_sweep
-                if R_step is not None:
-                    delta_pred[:3, :3] = R_step
-                imu_used = True
+            imu_used = R_sweep is not None and (first or R_step is not None)
+            if not imu_used:
+                R_sweep = R_step = None
+        T_bl = self._T_base_lidar
+        delta_pred = (
+            np.eye(4)
+            if first
+            else predict_motion(self.last_delta, dt_s / self._last_dt_s, R_step, T_bl)
+        )
+        delta_sweep = (
+            np.eye(4)
+            if first
+            else predict_motion(self.last_delta, span_s / self._last_dt_s, R_sweep, T_bl)
+        )
+        if first and R_sweep is not None:
+            delta_sweep[:3, :3] = R_sweep
         initial_guess = self.last_pose @ delta_pred
 
         # 3. deskew (KISS-ICP: to the last point's time), 4. optional floor/ceiling filter
@@ -389,11 +471,12 @@ class LidarOdometry:
         T_stamp = new_pose.copy()
         back_s = (end_ns - scan.stamp_ns) / _NS
         if back_s > 0:
-            sweep_motion = scale_motion(self.last_delta, back_s / self._last_dt_s)
+            R_back = None
             if imu_used and rotation_prior is not None:
                 R_back = rotation_prior(scan.stamp_ns, end_ns)
-                if R_back is not None:
-                    sweep_motion[:3, :3] = R_back
+            sweep_motion = predict_motion(
+                self.last_delta, back_s / self._last_dt_s, R_back, self._T_base_lidar
+            )
             T_stamp = new_pose @ invert_T(sweep_motion)
         return RegisteredScan(
             index, scan.stamp_ns, end_ns, T_stamp, new_pose, frame_downsample, imu_used
@@ -487,6 +570,7 @@ def run_lidar_odometry(
     force_state: list[Any] = [np.zeros(3), np.iinfo(np.int64).min]  # sum in odom, last stamp
     period = [np.iinfo(np.int64).max]  # the shortest time between registered sweeps
     gaps: list[tuple[float, int, int]] = []  # (seconds, scan index, stamp) of bridged jumps
+    gyro_bias = np.zeros(3)  # running estimate of the gyro's bias (IMU frame, rad/s)
 
     def imu_mode() -> Literal["orientation", "gyro"] | None:
         if config.imu_rotation == "none" or R_lidar_imu is None or len(imu) == 0:
@@ -502,7 +586,8 @@ def run_lidar_odometry(
         mode = imu_mode()
         if mode is None or R_lidar_imu is None:
             return None
-        R = relative_rotation(imu.series(), t0, t1, mode=mode)
+        bias = gyro_bias if mode == "gyro" and config.gyro_bias_gain > 0 else None
+        R = relative_rotation(imu.series(), t0, t1, mode=mode, gyro_bias_rad_s=bias)
         if R is None:
             return None
         out: FloatArray = R_lidar_imu @ R @ R_lidar_imu.T
@@ -517,7 +602,7 @@ def run_lidar_odometry(
                     SkippedScan(index, scan.stamp_ns, "too_few_points", "before the first scan")
                 )
                 return
-            resolved = resolve_lidar_config(config, finite)
+            resolved = resolve_lidar_config(config, finite, rings=ring_count(scan))
             resolved_kf = resolve_keyframe_config(
                 keyframe_config, voxel_m=float(resolved.voxel_size_m or 0.2)
             )
@@ -525,12 +610,15 @@ def run_lidar_odometry(
                 R_level_imu = gravity_levelling(imu.series(), scan.stamp_ns)
                 if R_level_imu is not None:
                     R_level_odom = R_level_imu @ R_lidar_imu.T
-            odometry = LidarOdometry(resolved, R_level_odom=R_level_odom)
+            odometry = LidarOdometry(resolved, R_level_odom=R_level_odom, T_base_lidar=T_base_lidar)
             builder = KeyframeBuilder(resolved_kf, R_level_odom=R_level_odom)
+        previous_end = odometry.last_end_ns
         result = odometry.register(scan, index=index, rotation_prior=prior)
         if isinstance(result, SkippedScan):
             skipped[result.reason].append(result)
             return
+        if previous_end is not None and result.imu_used:
+            update_gyro_bias(previous_end, result.end_ns, odometry.last_delta[:3, :3])
         assert builder is not None
         if len(poses) == 1 and odometry.registered == 2:
             # the first sweep's stamp pose needed a velocity, known only now
@@ -560,6 +648,19 @@ def run_lidar_odometry(
         if progress is not None:
             progress(index + 1, total_scans)
         imu.drop_before(result.end_ns - 2 * _NS)
+
+    def update_gyro_bias(t0: int, t1: int, R_registered: FloatArray) -> None:
+        # the bias that turns the IMU's rotation between the sweeps into the registration's
+        nonlocal gyro_bias
+        if imu_mode() != "gyro" or R_lidar_imu is None or config.gyro_bias_gain <= 0:
+            return
+        R_pred = prior(t0, t1)
+        dt = (t1 - t0) / _NS
+        if R_pred is None or dt <= 0:
+            return
+        residual = R_lidar_imu.T @ rotation_vector(R_pred.T @ R_registered) / dt
+        if float(np.linalg.norm(residual)) < math.radians(_MAX_BIAS_STEP_DEG_S):
+            gyro_bias = gyro_bias - config.gyro_bias_gain * residual
 
     def ready(scan: ScanRecord) -> bool:
         if R_lidar_imu is None or config.imu_rotation == "none":

@@ -69,6 +69,12 @@ class PlatformConfig(BaseModel):
     """Vertical bob of a trot (twice per gait cycle); 0 for a wheeled robot."""
     gait_bob_hz: float = Field(1.6, gt=0)
     """Bob frequency of a Spot-sized quadruped's trot (the sample recording's 1.6 Hz)."""
+    gait_roll_deg: float = Field(0.0, ge=0, le=20)
+    """Body roll amplitude at half the bob frequency (a trot rocks the body side to side once
+    per gait cycle; a wheeled robot on a rough floor rolls too); 0: level (the default, as
+    before). ``DriverRealism(mode="randomised")`` draws 0.5-2 deg."""
+    gait_pitch_deg: float = Field(0.0, ge=0, le=20)
+    """Body pitch amplitude at the bob frequency, a quarter period after the bob; 0: level."""
     corner_m: float = Field(0.6, gt=0)
     """Control-point spacing of the path spline: turns are rounded over about this length."""
     ramp_s: float = Field(2.0, ge=0)
@@ -371,13 +377,21 @@ class GroundRoute(_RouteMotion):
     gait_bob_hz: float = 1.6
     name: str = "ground_route"
     capture_times_s: tuple[float, ...] = ()
+    gait_roll_deg: float = 0.0
+    gait_pitch_deg: float = 0.0
 
     def pose(self, t_s: ArrayLike) -> FloatArray:
         t = np.atleast_1d(np.asarray(t_s, dtype=np.float64))
         p, tangent, _, _, moving = self.travel(t)
-        bob = self.gait_bob_m * moving * np.sin(2.0 * math.pi * self.gait_bob_hz * t)
+        w = 2.0 * math.pi * self.gait_bob_hz * t
+        bob = self.gait_bob_m * moving * np.sin(w)
         p[:, 2] += self.base_height_m + bob
-        return _T(heading_frames(tangent), p)
+        R = heading_frames(tangent)
+        if self.gait_roll_deg or self.gait_pitch_deg:
+            roll = math.radians(self.gait_roll_deg) * moving * np.sin(0.5 * w)
+            pitch = math.radians(self.gait_pitch_deg) * moving * np.cos(w)
+            R = R @ rpy_matrix(roll, pitch, np.zeros_like(roll))
+        return _T(R, p)
 
 
 @dataclass(frozen=True, eq=False)
@@ -503,6 +517,8 @@ def ground_route(waypoints: ArrayLike, config: PlatformConfig | None = None) -> 
         base_height_m=cfg.base_height_m,
         gait_bob_m=cfg.gait_bob_m,
         gait_bob_hz=cfg.gait_bob_hz,
+        gait_roll_deg=cfg.gait_roll_deg,
+        gait_pitch_deg=cfg.gait_pitch_deg,
     )
 
 

@@ -14,7 +14,8 @@ float64 plane, so ``point`` lies on the labelled triangle's plane to ~1e-12 m. O
 triangle is hit comes from float32: a ray within ~1e-6 m of a triangle edge may be given the
 neighbour, whose plane the refined point then lies on, still within ~1e-6 m of the mesh. With
 ``refine=False`` ranges keep Embree's ~1e-6 relative error, far below any sensor's noise σ
-(≥ 1 mm here), so "within 3σ" truth checks hold either way.
+(≥ 1 mm here), so "within 3σ" truth checks hold either way. ``cast(..., refine=False)``
+turns it off for one cast (the colour camera's: its shading cannot tell µm).
 """
 
 from __future__ import annotations
@@ -103,6 +104,7 @@ class SceneRaycaster:
     """
 
     __slots__ = (
+        "__weakref__",
         "_chunk",
         "_geom_instance",
         "_nthreads",
@@ -178,15 +180,27 @@ class SceneRaycaster:
         self._plane_n = np.concatenate([*normals, np.zeros((1, 3))])
         self._plane_d = np.concatenate([*plane_d, np.zeros(1)])
 
-    def cast(self, origins: ArrayLike, directions: ArrayLike) -> Hits:
+    def cast(
+        self,
+        origins: ArrayLike,
+        directions: ArrayLike,
+        *,
+        refine: bool | None = None,
+        unit: bool = False,
+    ) -> Hits:
         """First hits of the rays ``origins + t · directions``, t > 0.
 
         origins: (N, 3), or (3,) for one origin shared by all rays (a camera; cheaper), map
             frame, m.
         directions: (N, 3); need not be unit: they are normalised in float64 and ``range_m``
             is in metres. A zero direction is a miss.
+        refine: the float64 refinement of this cast (None: the raycaster's ``refine``); off,
+            ranges keep Embree's ~1e-6 relative error (a colour camera's shading cannot tell).
+        unit: the caller's directions are unit vectors already (a camera's rotated pixel
+            rays, |d| = 1 to ~1e-16) or zero (no ray): used as they are, not normalised.
         Returns :class:`Hits` (float64).
         """
+        do_refine = self._refine if refine is None else bool(refine)
         d = _rays(directions, "directions")
         o = np.asarray(origins, dtype=np.float64)
         if o.shape != (3,):
@@ -195,7 +209,7 @@ class SceneRaycaster:
                 msg = f"origins {o.shape} and directions {d.shape} must have the same shape"
                 raise InputError(msg)
         n = d.shape[0]
-        d_unit = np.empty((n, 3))
+        d_unit = d if unit else np.empty((n, 3))
         good = np.empty(n, dtype=bool)
         hits = Hits(
             np.empty(n),
@@ -206,7 +220,7 @@ class SceneRaycaster:
         )
         # With one origin, n·o of every triangle once per cast (the zero plane stays 0).
         num_table = None
-        if self._refine and o.ndim == 1:
+        if do_refine and o.ndim == 1:
             num_table = self._plane_d - _vec.dot_vec(self._plane_n, o - self._offset)
         for start in range(0, n, self._chunk):
             stop = min(start + self._chunk, n)
@@ -216,11 +230,17 @@ class SceneRaycaster:
                 """Unit directions and Open3D's float32 rays of block ``r`` of the chunk."""
                 sl = slice(start + r.start, start + r.stop)
                 db = d[sl]
-                norm = _vec.norm_rows(db)
-                np.greater(norm, 0.0, out=good[sl])
-                if not good[sl].all():
-                    norm = np.where(good[sl], norm, 1.0)
-                np.divide(db, norm[:, None], out=d_unit[sl])
+                if unit:
+                    # a zero row is no ray; the others are unit already
+                    np.not_equal(db[:, 0], 0.0, out=good[sl])
+                    good[sl] |= db[:, 1] != 0.0
+                    good[sl] |= db[:, 2] != 0.0
+                else:
+                    norm = _vec.norm_rows(db)
+                    np.greater(norm, 0.0, out=good[sl])
+                    if not good[sl].all():
+                        norm = np.where(good[sl], norm, 1.0)
+                    np.divide(db, norm[:, None], out=d_unit[sl])
                 rays[r, :3] = (o if o.ndim == 1 else o[sl]) - self._offset
                 rays[r, 3:] = d_unit[sl]
 
@@ -249,6 +269,7 @@ class SceneRaycaster:
                     num_table,
                     hits,
                     sl,
+                    do_refine,
                 )
 
             _parallel.for_blocks(finish, stop - start, _BLOCK_RAYS)
@@ -265,6 +286,7 @@ class SceneRaycaster:
         num_table: FloatArray | None,
         hits: Hits,
         sl: slice,
+        refine: bool,
     ) -> None:
         """Fill ``hits[sl]`` (every element) from Open3D's answer for the rays from ``o`` (3,)
         or (m, 3) along unit ``d`` (m, 3); ``good``: the rays with a direction."""
@@ -276,7 +298,7 @@ class SceneRaycaster:
         np.take(self._plane_n, tri, axis=0, out=normal_out)
         cos = _vec.dot_rows(normal_out, d)
         np.copyto(range_out, t_o3d)
-        if self._refine:
+        if refine:
             # Exact float64 distance to the hit triangle's plane. A miss has cos = 0 and keeps
             # Embree's inf.
             if num_table is not None:

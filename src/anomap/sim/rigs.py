@@ -7,6 +7,7 @@ key                model (sim/sensors)         topic (driver convention)        
 =================  ==========================  =========================================  ======
 lidar_vlp16        lidar.VLP16                 /velodyne_points (velodyne layout)         10 Hz
 lidar_os1_32       lidar.OS1_32                /ouster/points (ouster layout)             10 Hz
+lidar_livox_mid70  lidar.LIVOX_MID70 (rosette) /livox/lidar (offset_time uint32 ns)       10 Hz
 rgb                rgb.L515_RGB, plumb_bob     /camera/color/image_raw, rgb8              5 Hz
 depth_l515         depth.L515                  /camera/depth/image_rect_raw, 16UC1 mm     10 Hz
 thermal_lepton     thermal.LEPTON_35           /thermal/image_raw, 16UC1 centikelvin      8.7 Hz
@@ -50,13 +51,14 @@ from anomap.errors import InputError
 from anomap.io.recording.encode import LayoutName
 from anomap.rig.model import Rig, Sensor
 from anomap.sim import sensors
-from anomap.sim.sensors.lidar import LidarModel
+from anomap.sim.sensors.lidar import LIVOX_MID70, LidarModel
 
 FloatArray = NDArray[np.float64]
 
 SensorKey = Literal[
     "lidar_vlp16",
     "lidar_os1_32",
+    "lidar_livox_mid70",
     "rgb",
     "depth_l515",
     "thermal_lepton",
@@ -132,6 +134,16 @@ SENSOR_TABLE: dict[str, SensorSpec] = {
         0,
         100 * MS,
         layout="velodyne",
+    ),
+    "lidar_livox_mid70": SensorSpec(
+        "lidar_livox_mid70",
+        "lidar",
+        "lidar",
+        "/livox/lidar",
+        "livox_frame",
+        10.0,
+        0,
+        100 * MS,
     ),
     "lidar_os1_32": SensorSpec(
         "lidar_os1_32",
@@ -479,6 +491,7 @@ def _model_for(key: str, kind: str, config: RigConfig, with_os1: bool) -> Any:
     return {
         "lidar_vlp16": sensors.VLP16,
         "lidar_os1_32": sensors.OS1_32,
+        "lidar_livox_mid70": LIVOX_MID70,
         "rgb": sensors.L515_RGB,
         "depth_l515": sensors.L515,
         "thermal_lepton": sensors.LEPTON_35,

@@ -31,6 +31,7 @@ an interrupted run leaves no half output; an existing DIR is replaced only with
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import itertools
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -71,6 +72,15 @@ from anomap.io.yamlfile import save_yaml
 from anomap.sim import platforms
 from anomap.sim.platforms import PLATFORM_NAMES, Platform, PlatformConfig, PlatformName
 from anomap.sim.raycast import SceneRaycaster
+from anomap.sim.realism import (
+    IDEAL,
+    DriverProfile,
+    DriverRealism,
+    draw_profile,
+    driver_sweep,
+    log_times,
+    time_layout,
+)
 from anomap.sim.rigs import (
     BASE_FRAME,
     ODOM_FRAME,
@@ -131,6 +141,9 @@ STREAM: dict[str, int] = {
     "imu": 15,
     "env_temperature": 16,
     "env_humidity": 17,
+    "realism": 20,
+    "realism_lidar": 21,
+    "realism_log": 22,
 }
 
 
@@ -167,6 +180,9 @@ class SimConfig(BaseModel):
     start_ns: int = Field(START_NS, ge=0)
     """First stamp of the first inspection (ns since the epoch)."""
     series_interval_s: float = Field(SERIES_INTERVAL_S, gt=0)
+    realism: DriverRealism = Field(default_factory=DriverRealism)
+    """How kind the drivers are (sim/realism.py): ``ideal`` (the default) or ``randomised``
+    stamps, time fields, point order, losses, log jitter and IMU clock, rate and bias."""
 
     @field_validator("format", mode="before")
     @classmethod
@@ -347,6 +363,7 @@ class InspectionPlan:
     rig: SimRig
     start_ns: int
     duration_ns: int
+    profile: DriverProfile = IDEAL
 
 
 def plan_inspection(config: SimConfig, state: int, faults: tuple[str, ...]) -> InspectionPlan:
@@ -362,15 +379,41 @@ def plan_inspection(config: SimConfig, state: int, faults: tuple[str, ...]) -> I
     rig = build_sim_rig(
         config.sensors or (), platform_name, config.rig, scale=config.scale, mast_height_m=mast
     )
+    profile = draw_profile(
+        config.realism, np.random.default_rng([config.seed, state, STREAM["realism"]])
+    )
+    imu_names = {s.name for s in rig.sensors if s.spec.kind == "imu"}
+    if profile.imu_rate_hz is not None and imu_names:
+        rates = {**dict.fromkeys(imu_names, profile.imu_rate_hz), **config.rig.rates_hz}
+        rig_cfg = config.rig.model_copy(update={"rates_hz": rates})
+        rig = build_sim_rig(
+            config.sensors or (), platform_name, rig_cfg, scale=config.scale, mast_height_m=mast
+        )
     rng = np.random.default_rng([config.seed, state, STREAM["platform"]])
-    # 3. the platform's trajectory
+    # 3. the platform's trajectory (a real gait rolls and pitches the body)
+    platform_params = config.platform_params
+    if not profile.ideal and not (platform_params.gait_roll_deg or platform_params.gait_pitch_deg):
+        platform_params = platform_params.model_copy(
+            update={
+                "gait_roll_deg": profile.platform_roll_deg,
+                "gait_pitch_deg": profile.platform_pitch_deg,
+            }
+        )
     platform = make_platform(
-        platform_name, waypoints, config.platform_params, rig=rig, rng=rng, floor_z=floor_z
+        platform_name, waypoints, platform_params, rig=rig, rng=rng, floor_z=floor_z
     )
     duration_s = config.duration_s if config.duration_s is not None else platform.duration_s
     start_ns = config.start_ns + round(state * config.series_interval_s * S)
     return InspectionPlan(
-        config, state, faults, scene, platform, rig, start_ns, max(1, round(duration_s * S))
+        config,
+        state,
+        faults,
+        scene,
+        platform,
+        rig,
+        start_ns,
+        max(1, round(duration_s * S)),
+        profile,
     )
 
 
@@ -465,14 +508,62 @@ def lidar_stream(
     rng = np.random.default_rng([plan.config.seed, plan.state, STREAM["lidar"]])
     pose = _pose_fn(plan, sensor)
     sweep_ns = round(sensor.model.sweep_duration_s * S)
-    for stamp in stamps.tolist():
+    profile = lidar_profile(plan.profile, sensor)
+    if profile.ideal:
+        for stamp in stamps.tolist():
+            sweep = render_sweep(raycaster, plan.scene, sensor.model, pose, _t_s(plan, stamp), rng)
+            # the truth covers the whole sweep: its start and its last firing
+            truth.add_stamp(stamp)
+            truth.add_stamp(stamp + sweep_ns)
+            truth.add_lidar_labels(sensor.name, stamp, sweep.instance_id)
+            record = ScanRecord(stamp, sensor.spec.frame_id, sweep.cloud)
+            yield stamp + sensor.spec.log_delay_ns, order, sensor.spec.topic, record
+        return
+    # a real driver (sim/realism.py): its stamp, time field, order, losses and log times
+    driver_rng = np.random.default_rng([plan.config.seed, plan.state, STREAM["realism_lidar"]])
+    log_rng = np.random.default_rng([plan.config.seed, plan.state, STREAM["realism_log"], order])
+    last_firing_ns = round(float(sensor.model.firing_pattern()[0].max()) * S)
+    logs = log_times(
+        stamps + last_firing_ns,
+        sensor.spec.log_delay_ns - last_firing_ns,
+        profile=profile,
+        rng=log_rng,
+    )
+    for stamp, log_ns in zip(stamps.tolist(), logs.tolist(), strict=True):
         sweep = render_sweep(raycaster, plan.scene, sensor.model, pose, _t_s(plan, stamp), rng)
-        # the truth covers the whole sweep: its start and its last firing
+        out = driver_sweep(
+            sweep.cloud,
+            stamp,
+            sweep_ns=last_firing_ns,
+            azimuth_span_s=sensor.model.sweep_duration_s,
+            profile=profile,
+            rng=driver_rng,
+        )
+        if out is None:
+            continue  # a dropped sweep
+        header_ns, cloud, index = out
         truth.add_stamp(stamp)
         truth.add_stamp(stamp + sweep_ns)
-        truth.add_lidar_labels(sensor.name, stamp, sweep.instance_id)
-        record = ScanRecord(stamp, sensor.spec.frame_id, sweep.cloud)
-        yield stamp + sensor.spec.log_delay_ns, order, sensor.spec.topic, record
+        truth.add_stamp(header_ns)
+        labels = np.where(index >= 0, sweep.instance_id[np.maximum(index, 0)], 0)
+        truth.add_lidar_labels(sensor.name, header_ns, labels.astype(sweep.instance_id.dtype))
+        record = ScanRecord(header_ns, sensor.spec.frame_id, cloud)
+        yield max(log_ns, header_ns), order, sensor.spec.topic, record
+
+
+#: LiDARs whose driver has one time convention whatever the realism: the Livox driver stamps a
+#: frame at its start with ``offset_time`` uint32 ns.
+_LIDAR_DRIVERS: dict[str, DriverProfile] = {
+    "lidar_livox_mid70": DriverProfile(time_field="livox"),
+}
+
+
+def lidar_profile(profile: DriverProfile, sensor: SimSensor) -> DriverProfile:
+    """The driver profile of a LiDAR: the inspection's, with a vendor's fixed convention."""
+    fixed = _LIDAR_DRIVERS.get(sensor.spec.key)
+    if fixed is None:
+        return profile
+    return dataclasses.replace(profile, time_field=fixed.time_field, stamp_at=fixed.stamp_at)
 
 
 def camera_stream(
@@ -553,15 +644,35 @@ def imu_stream(
     pose = _pose_fn(plan, sensor)
     bias0: tuple[Any, Any] | None = None
     chunk = max(1, round(sensor.spec.rate_hz))
+    profile = plan.profile
+    model = sensor.model
+    logs = stamps + sensor.spec.log_delay_ns
+    if not profile.ideal:
+        # a consumer IMU on its own clock: its stamps are ``offset`` after the true times
+        f = profile.imu_noise_factor
+        model = dataclasses.replace(
+            model,
+            gyro_noise_density=model.gyro_noise_density * f,
+            accel_noise_density=model.accel_noise_density * f,
+            gyro_bias_random_walk=model.gyro_bias_random_walk * f,
+            accel_bias_random_walk=model.accel_bias_random_walk * f,
+            gyro_bias_rad_s=profile.imu_gyro_bias_rad_s or model.gyro_bias_rad_s,
+            accel_bias_m_s2=profile.imu_accel_bias_m_s2 or model.accel_bias_m_s2,
+        )
+        log_rng = np.random.default_rng(
+            [plan.config.seed, plan.state, STREAM["realism_log"], order]
+        )
+        logs = log_times(stamps, sensor.spec.log_delay_ns, profile=profile, rng=log_rng)
+    offset_ns = profile.imu_clock_offset_ns
     for start in range(0, stamps.size, chunk):
         part = stamps[start : start + chunk]
-        samples = imu_samples(pose, _t_s(plan, part), sensor.model, rng, bias0=bias0)
+        samples = imu_samples(pose, _t_s(plan, part - offset_ns), model, rng, bias0=bias0)
         bias0 = (samples.gyro_bias[-1], samples.accel_bias[-1])
         for i, stamp in enumerate(part.tolist()):
             record = ImuRecord(
                 stamp, sensor.spec.frame_id, samples.gyro[i].copy(), samples.accel[i].copy(), None
             )
-            yield stamp + sensor.spec.log_delay_ns, order, sensor.spec.topic, record
+            yield int(logs[start + i]), order, sensor.spec.topic, record
 
 
 def env_stream(
@@ -675,7 +786,7 @@ def write_inspection(
         # 3. the recording: every message in log order, per-message truth alongside
         raycaster = SceneRaycaster(plan.scene)
         with open_writer(recording, format=cfg.format) as writer:
-            add_topics(writer, plan.rig)
+            add_topics(writer, plan.rig, plan.profile)
             for log_ns, _, topic, record in inspection_messages(plan, raycaster, truth):
                 writer.write(topic, record, log_ns=log_ns)
                 counts[topic] = counts.get(topic, 0) + 1
@@ -691,7 +802,7 @@ def write_inspection(
     return counts, _size(recording)
 
 
-def add_topics(writer: RecordingWriter, rig: SimRig) -> None:
+def add_topics(writer: RecordingWriter, rig: SimRig, profile: DriverProfile = IDEAL) -> None:
     """Declare the recording's topics: /tf_static (latched), /tf, /odom, then each sensor's
     (and its CameraInfo), named for folder recordings by the rig's sensor names."""
     msgtypes = {
@@ -705,7 +816,11 @@ def add_topics(writer: RecordingWriter, rig: SimRig) -> None:
     writer.add_topic(ODOM_TOPIC, ODOMETRY, sensor="odometry")
     for s in rig.sensors:
         msgtype = msgtypes.get(s.spec.kind, IMAGE)
-        writer.add_topic(s.spec.topic, msgtype, layout=s.spec.layout, sensor=s.name)
+        layout: Any = s.spec.layout
+        lidar_time = lidar_profile(profile, s).time_field if s.spec.kind == "lidar" else None
+        if lidar_time is not None:
+            layout = time_layout(lidar_time)
+        writer.add_topic(s.spec.topic, msgtype, layout=layout, sensor=s.name)
         if s.spec.camera_info_topic:
             writer.add_topic(s.spec.camera_info_topic, CAMERA_INFO, sensor=s.name)
 

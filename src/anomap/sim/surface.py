@@ -242,20 +242,64 @@ def _polygon_weight(patch: SurfacePatch, points: FloatArray) -> FloatArray:
     # widened by that much; the others keep a larger distance (or inf), with the same weight.
     reach = max(patch.edge_m, 0.0) / 2.0 + _margin_m(q_poly)
     k_n = q_poly.shape[0]
+    # Each edge only concerns the points whose qy lies within its y-range widened by reach:
+    # those it may cross (qy between its ends) or be close to. The points are bucketed by qy
+    # once, so an edge runs its exact tests on the buckets it spans instead of every point
+    # (a spall filling the view: 600 k points, 28 edges). The tests and their order per point
+    # are unchanged (XOR and min are order-free), so the weights are bit for bit the same.
+    rows = _QyBuckets(qy, q_poly[:, 1], reach)
     # Crossing-number test and boundary distance, one vectorised pass per edge (K is small).
     for k in range(k_n):
         a, b = q_poly[k], q_poly[(k + 1) % k_n]
-        crosses = np.flatnonzero((a[1] > qy) != (b[1] > qy))
+        cand = rows.between(min(a[1], b[1]) - reach, max(a[1], b[1]) + reach)
+        if cand.size == 0:
+            continue
+        cy = qy[cand]
+        crosses = cand[(a[1] > cy) != (b[1] > cy)]
         if crosses.size:
             with np.errstate(divide="ignore", invalid="ignore"):
                 x_at = a[0] + (qy[crosses] - a[1]) * (b[0] - a[0]) / (b[1] - a[1])
             inside[crosses] ^= qx[crosses] < x_at
         lo, hi = np.minimum(a, b) - reach, np.maximum(a, b) + reach
-        close = np.flatnonzero((qx >= lo[0]) & (qx <= hi[0]) & (qy >= lo[1]) & (qy <= hi[1]))
+        cx = qx[cand]
+        close = cand[(cx >= lo[0]) & (cx <= hi[0]) & (cy >= lo[1]) & (cy <= hi[1])]
         if close.size:
             dist[close] = np.minimum(dist[close], _segment_distance(q[close], a, b))
     out[near] = _soft_inside(np.where(inside, dist, -dist), patch.edge_m)
     return out
+
+
+#: Buckets of :class:`_QyBuckets` over a polygon's y-range.
+_QY_BUCKETS = 64
+
+
+class _QyBuckets:
+    """Indices of points grouped by their in-plane y into equal buckets over the polygon's
+    y-range (``ys`` widened by ``reach``), for ranges of y (:meth:`between`). Points outside
+    that range (or NaN) can neither cross an edge nor be within reach of one: left out."""
+
+    __slots__ = ("_order", "_scale", "_starts", "_y0")
+
+    def __init__(self, qy: FloatArray, ys: FloatArray, reach: float) -> None:
+        self._y0 = float(np.min(ys)) - reach
+        span = float(np.max(ys)) + reach - self._y0
+        self._scale = _QY_BUCKETS / span if span > 0 else 0.0
+        with np.errstate(invalid="ignore"):
+            f = np.floor((qy - self._y0) * self._scale)
+            # out of range (and NaN, which compares False) to the bucket past the end
+            f[~((f >= 0) & (f < _QY_BUCKETS))] = _QY_BUCKETS
+        bucket = f.astype(np.int16)
+        self._order = np.argsort(bucket, kind="stable")
+        self._starts = np.searchsorted(bucket[self._order], np.arange(_QY_BUCKETS + 1))
+
+    def between(self, y_lo: float, y_hi: float) -> IntpArray:
+        """Indices (a superset, bucket-sorted) of the points with ``y_lo <= qy <= y_hi``."""
+        k0 = max(int(np.floor((y_lo - self._y0) * self._scale)) - 1, 0)
+        k1 = min(int(np.floor((y_hi - self._y0) * self._scale)) + 1, _QY_BUCKETS - 1)
+        if k1 < k0:
+            return self._order[:0]
+        out: IntpArray = self._order[self._starts[k0] : self._starts[k1 + 1]]
+        return out
 
 
 def _polyline_vertices(patch: SurfacePatch) -> FloatArray:
@@ -453,7 +497,7 @@ def in_patch(
     for patch in scene.patches:
         sel = lookup.select(patch)
         if sel.size:
-            out[sel] |= patch_weight(patch, p[sel]) > min_weight
+            out[sel] |= patch_weight(patch, np.take(p, sel, axis=0)) > min_weight
     return out
 
 
@@ -472,7 +516,7 @@ def surface_temperature_c(scene: Scene, instance_id: ArrayLike, points: ArrayLik
             continue
         sel = lookup.select(patch)
         if sel.size:
-            temp[sel] += patch.delta_t_c * patch_weight(patch, p[sel])
+            temp[sel] += patch.delta_t_c * patch_weight(patch, np.take(p, sel, axis=0))
     return temp
 
 
@@ -704,8 +748,13 @@ def surface_rgb(
             continue
         sel = lookup.select(patch)
         if sel.size:
-            w = (patch.rgb_alpha * patch_weight(patch, p[sel]))[:, None]
-            rgb[sel] = (1.0 - w) * rgb[sel] + w * np.asarray(patch.rgb, dtype=np.float64)
+            w = (patch.rgb_alpha * patch_weight(patch, np.take(p, sel, axis=0)))[:, None]
+            # (1 - w) · rgb + w · colour, in place on one gathered copy (np.take: ~2x faster
+            # than fancy indexing for (N, 3) rows); the same operations in the same order.
+            blend = np.take(rgb, sel, axis=0)
+            blend *= 1.0 - w
+            blend += w * np.asarray(patch.rgb, dtype=np.float64)
+            rgb[sel] = blend
     if not known.all():
         rgb[~known] = np.nan
     return rgb

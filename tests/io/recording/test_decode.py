@@ -710,3 +710,20 @@ def test_every_registered_type_decodes_a_sample(
             assert record.stamp_ns == item.log_ns - 100_000_000
             seen.add(item.msgtype)
         assert len(seen) >= 9
+
+
+def test_relative_time_units_checked_against_the_sweep(ros2_factory: MsgFactory) -> None:
+    # a float ``time`` field in milliseconds and an integer one in microseconds over a 0.1 s
+    # sweep: the conventional unit would make the sweep 100 s or 0.1 ms long
+    f = ros2_factory
+    n = 3000
+    for dtype, unit, code in (("f4", 1e3, FLOAT32), ("u4", 1e6, UINT32)):
+        layout = [("x", "f4", 0, 1), ("y", "f4", 4, 1), ("z", "f4", 8, 1), ("time", dtype, 12, 1)]
+        arr = _structured(layout, 16, n)
+        arr["x"] = 1.0
+        t = np.linspace(0.0, 0.1, n)
+        arr["time"] = t * unit
+        pf = [f.pointfield(name, o, {"f4": FLOAT32}.get(b, code)) for name, b, o, _ in layout]
+        msg = f.pointcloud2(STAMP, pf, arr.tobytes(), width=n, point_step=16)
+        rec = decode_pointcloud2(msg)
+        np.testing.assert_allclose(rec.cloud.fields["time_offset_s"], t, atol=2e-6)

@@ -48,3 +48,12 @@ def test_same_seed_same_frame(raycaster: SceneRaycaster, scene: Scene) -> None:
     a = render_rgb(raycaster, scene, SMALL.camera(), T_CAM, SMALL, np.random.default_rng(4))
     b = render_rgb(raycaster, scene, SMALL.camera(), T_CAM, SMALL, np.random.default_rng(4))
     np.testing.assert_array_equal(a.rgb, b.rgb)
+
+
+def test_a_still_camera_keeps_its_exposure_and_draws_new_noise(
+    raycaster: SceneRaycaster, scene: Scene
+) -> None:
+    a = render_rgb(raycaster, scene, SMALL.camera(), T_CAM, SMALL, np.random.default_rng(4))
+    b = render_rgb(raycaster, scene, SMALL.camera(), T_CAM, SMALL, np.random.default_rng(5))
+    assert a.gain == b.gain and (a.rgb != b.rgb).any()  # same exposure, new noise
+    np.testing.assert_array_equal(a.reflectance, b.reflectance)

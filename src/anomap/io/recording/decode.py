@@ -390,6 +390,13 @@ def _time_offset_s(values: NDArray[Any], stamp: int) -> NDArray[np.float64]:
     Livox, Robosense ``timestamp``), anything smaller an offset from the header stamp (Velodyne
     ``time``, Ouster ``t``, Livox ``offset_time``). The magnitude test is exact in practice: an
     offset within one sweep is well under a second, an epoch time is above 1e9 s.
+
+    The reference needs no setting: offsets are taken from the header stamp, so a stamp at the
+    sweep's start gives offsets in [0, T], one at its end (the Velodyne driver's default) offsets
+    in [-T, 0]. The units of a relative field are checked against the sweep: when the
+    conventional unit makes the sweep's span implausible (outside [0.5 ms, 2 s]; a spinning
+    LiDAR turns at 5-20 Hz), the unit that makes it plausible is taken (a float field in ms or
+    us, an integer one in us or ms).
     """
     if values.size == 0:
         return np.zeros(0, dtype=np.float64)
@@ -402,10 +409,33 @@ def _time_offset_s(values: NDArray[Any], stamp: int) -> NDArray[np.float64]:
             # split the stamp so the subtraction keeps float64's precision at 1.7e9 s
             sec, nsec = divmod(stamp, 1_000_000_000)
             return (values.astype(np.float64) - float(sec)) - nsec * 1e-9
-        return values.astype(np.float64)
+        return values.astype(np.float64) * _relative_unit(finite, (1.0, 1e-3, 1e-6, 1e-9))
     if magnitude > _ABS_NS:
         return (values.astype(np.int64) - np.int64(stamp)).astype(np.float64) * 1e-9
-    return values.astype(np.float64) * 1e-9
+    return values.astype(np.float64) * _relative_unit(finite, (1e-9, 1e-6, 1e-3))
+
+
+#: A sweep's span of point times, in seconds, that a unit must give to be believed.
+_SPAN_S = (5e-4, 2.0)
+#: Fewer points may span less than _SPAN_S[0] in any unit (a partial sweep): trusted as they are.
+_MIN_POINTS_FOR_SHORT_SPAN = 2000
+
+
+def _relative_unit(values: NDArray[Any], units: tuple[float, ...]) -> float:
+    """Seconds per unit of a relative time field: the first of ``units`` (the convention) whose
+    span of ``values`` is a plausible sweep (:data:`_SPAN_S`); the first when none is, or when
+    a short span comes from a few points (a partial sweep, a test cloud)."""
+    if values.size < 2:
+        return units[0]
+    span = float(values.max()) - float(values.min())
+    if span <= 0 or _SPAN_S[0] <= span * units[0] <= _SPAN_S[1]:
+        return units[0]
+    if span * units[0] < _SPAN_S[0] and values.size < _MIN_POINTS_FOR_SHORT_SPAN:
+        return units[0]
+    for unit in units:
+        if _SPAN_S[0] <= span * unit <= _SPAN_S[1]:
+            return unit
+    return units[0]
 
 
 def _cloud_dtype(msg: Any) -> np.dtype[np.void]:

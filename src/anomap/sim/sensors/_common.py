@@ -87,17 +87,17 @@ def pixel_rays(camera: CameraModel) -> tuple[FloatArray, BoolArray]:
     """Unit rays (H*W, 3) through every pixel centre (OpenCV: integer coordinates), row-major,
     in the optical frame, and which pixels have one (``camera.unproject``'s validity). Cached
     per camera model and read-only: see :func:`_camera_rays`."""
-    rays, valid, _, _ = _camera_rays(camera)
+    rays, valid, _, _, _ = _camera_rays(camera)
     return rays, valid
 
 
-_PixelRays = tuple[FloatArray, BoolArray, BoolArray, FloatArray]
+_PixelRays = tuple[FloatArray, BoolArray, BoolArray, FloatArray, bool]
 
 
 def _unproject_pixels(camera: CameraModel) -> _PixelRays:
-    """(rays, valid, ok, cast) of every pixel centre, read-only: ``camera.unproject``'s rays
-    and validity, where the ray is also finite, and the rays with 0 where not ``ok`` (what a
-    frame casts)."""
+    """(rays, valid, ok, cast, unit) of every pixel centre, read-only: ``camera.unproject``'s
+    rays and validity, where the ray is also finite, the rays with 0 where not ``ok`` (what a
+    frame casts), and whether those are unit to 1e-12."""
     u, v = np.meshgrid(np.arange(camera.width, dtype=np.float64), np.arange(camera.height))
     uv = np.stack([u.reshape(-1), v.reshape(-1)], axis=1)
     rays, valid = camera.unproject(uv)
@@ -105,7 +105,10 @@ def _unproject_pixels(camera: CameraModel) -> _PixelRays:
     cast = rays if ok.all() else np.where(ok[:, None], rays, 0.0)
     for arr in (rays, valid, ok, cast):
         arr.flags.writeable = False
-    return rays, valid, ok, cast
+    # unit rays (as camera models give them, to ~1e-16) are cast without normalising again
+    norm = _vec.norm_rows(cast[ok])
+    unit = bool(np.all(np.abs(norm - 1.0) <= 1e-12))
+    return rays, valid, ok, cast, unit
 
 
 @functools.lru_cache(maxsize=8)
@@ -126,10 +129,19 @@ def _camera_rays(camera: CameraModel) -> _PixelRays:
     return _cached_unproject(typing.cast(Hashable, camera))
 
 
-def cast_camera(raycaster: SceneRaycaster, camera: CameraModel, T_map_cam: ArrayLike) -> CameraView:
-    """Cast every pixel of ``camera`` at pose ``T_map_cam`` (4, 4)."""
+def cast_camera(
+    raycaster: SceneRaycaster,
+    camera: CameraModel,
+    T_map_cam: ArrayLike,
+    *,
+    refine: bool | None = None,
+) -> CameraView:
+    """Cast every pixel of ``camera`` at pose ``T_map_cam`` (4, 4); ``refine``: the float64
+    refinement of the hit distances (None: the raycaster's; see ``SceneRaycaster.cast``).
+    Unit pixel rays (or 0; checked once per camera model) are cast as they are
+    (``unit=True``), without normalising them again. The view's arrays are read-only."""
     T = as_T(T_map_cam, "T_map_cam")
-    rays, _, ok, cast = _camera_rays(camera)
+    rays, _, ok, cast, unit = _camera_rays(camera)
     # Not @: see rotate(); per block of rows (in cache, on all cores).
     dirs = np.empty(cast.shape)
     R = T[:3, :3]
@@ -138,5 +150,9 @@ def cast_camera(raycaster: SceneRaycaster, camera: CameraModel, T_map_cam: Array
         _vec.rotate_rows(cast[sl], R, out=dirs[sl])
 
     _parallel.for_blocks(turn, cast.shape[0], _BLOCK_ROWS)
-    hits = raycaster.cast(T[:3, 3], dirs)
-    return CameraView(rays, dirs, ok, hits, T[:3, 3].copy(), camera.height, camera.width)
+    hits = raycaster.cast(T[:3, 3], dirs, refine=refine, unit=unit)
+    origin = T[:3, 3].copy()
+    for arr in (dirs, origin, hits.range_m, hits.instance_id, hits.triangle_id, hits.normal):
+        arr.flags.writeable = False
+    hits.point.flags.writeable = False
+    return CameraView(rays, dirs, ok, hits, origin, camera.height, camera.width)

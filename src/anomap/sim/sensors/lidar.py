@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -72,6 +73,9 @@ class LidarModel:
     intensity_range_ref_m: float = 1.0
     intensity_falloff_exponent: float = 0.0
     intensity_noise_rel: float = 0.05
+    pattern: Literal["spinning", "rosette"] = "spinning"
+    rosette_fov_deg: float = 70.4
+    rosette_prism_hz: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         n = len(self.elevations_deg)
@@ -94,17 +98,44 @@ class LidarModel:
     def sweep_duration_s(self) -> float:
         return self.blocks_per_sweep * self.block_period_s
 
-    def firing_pattern(self) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.uint16]]:
+    def firing_pattern(
+        self, t0_s: float = 0.0
+    ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.uint16]]:
         """Per point of a full sweep, block-major: time after the stamp (s), azimuth (rad),
-        elevation (rad) and ring. Each (blocks · lasers,)."""
+        elevation (rad) and ring. Each (blocks · lasers,). ``t0_s``: the sweep's start, which
+        only a non-repetitive (``rosette``) pattern depends on."""
         block = np.arange(self.blocks_per_sweep, dtype=np.float64)
         t = block[:, None] * self.block_period_s + np.asarray(self.laser_offsets_s)[None, :]
         t = t.reshape(-1)
+        if self.pattern == "rosette":
+            return self._rosette(t, t0_s)
         # The azimuth of each laser at its own firing time (the VLP-16 manual interpolates the
         # azimuth the same way), clockwise: decreasing.
         az = -2.0 * math.pi * self.rotation_hz * t
         az = az + np.tile(np.radians(np.asarray(self.azimuth_offsets_deg)), self.blocks_per_sweep)
         el = np.tile(np.radians(np.asarray(self.elevations_deg)), self.blocks_per_sweep)
+        ring = np.tile(np.asarray(self.rings, dtype=np.uint16), self.blocks_per_sweep)
+        return t, az, el, ring
+
+    def _rosette(
+        self, t: FloatArray, t0_s: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.uint16]]:
+        # Two Risley prisms turning in opposite senses deflect the beam by the sum of two
+        # rotating vectors of half the field's radius each: a rosette around the optical axis
+        # (x) that never repeats when the rates' ratio is irrational (Livox Mid-70 manual).
+        # The phase runs on the absolute time, so each sweep fills other gaps.
+        half = 0.25 * math.radians(self.rosette_fov_deg)
+        tau = t0_s + t
+        w1, w2 = (2.0 * math.pi * f for f in self.rosette_prism_hz)
+        u = half * (np.cos(w1 * tau) + np.cos(w2 * tau))
+        v = half * (np.sin(w1 * tau) + np.sin(w2 * tau))
+        off = np.hypot(u, v)  # off-axis angle
+        phi = np.arctan2(v, u)
+        x = np.cos(off)
+        y = np.sin(off) * np.cos(phi)
+        z = np.sin(off) * np.sin(phi)
+        az = np.arctan2(y, x)
+        el = np.arcsin(np.clip(z, -1.0, 1.0))
         ring = np.tile(np.asarray(self.rings, dtype=np.uint16), self.blocks_per_sweep)
         return t, az, el, ring
 
@@ -177,6 +208,33 @@ OS1_32 = LidarModel(
 )
 
 
+# Livox Mid-70 (user manual v1.2): non-repetitive rosette, 70.4° circular field of view,
+# 100 000 points/s, 90 m at 10 % reflectivity (260 m at 80 %: 90 m at 0.1 is the limit here),
+# range precision 2 cm (1σ), minimum 0.05 m (blind zone; 1 m is the driver's usable default);
+# frames of 0.1 s (10 Hz). The prism rates are chosen with an irrational ratio (the manual gives
+# none); intensity is the reflectivity 0-255 (ρ · 255, no falloff). One beam: ring 0. The
+# driver's point time is ``offset_time`` uint32 ns after the frame's stamp.
+LIVOX_MID70 = LidarModel(
+    name="Livox Mid-70",
+    elevations_deg=(0.0,),
+    rings=(0,),
+    laser_offsets_s=(0.0,),
+    azimuth_offsets_deg=(0.0,),
+    block_period_s=1e-5,
+    blocks_per_sweep=10_000,
+    rotation_hz=10.0,
+    range_min_m=1.0,
+    range_max_m=90.0,
+    range_max_reflectivity=0.1,
+    range_sigma_m=0.02,
+    intensity_scale=255.0,
+    intensity_falloff_exponent=0.0,
+    pattern="rosette",
+    rosette_fov_deg=70.4,
+    rosette_prism_hz=(126.6, -81.3 * math.sqrt(2.0) / 1.4),
+)
+
+
 @dataclass(frozen=True, slots=True)
 class LidarSweep:
     """One sweep as the driver publishes it, plus its truth.
@@ -230,7 +288,7 @@ def render_sweep(
     rng: all randomness (range noise, drop-outs, intensity noise): the same generator state
         gives bit-identical sweeps.
     """
-    t_rel, az, el, ring = model.firing_pattern()
+    t_rel, az, el, ring = model.firing_pattern(t0_s)
     n = t_rel.size
     # One pose per distinct firing time (VLP-16: every laser; OS1: every column).
     times_s = t0_s + t_rel

@@ -24,7 +24,7 @@ from anomap.errors import InputError
 from anomap.sim import _parallel, _vec, surface
 from anomap.sim.raycast import SceneRaycaster
 from anomap.sim.scene import Scene
-from anomap.sim.sensors._common import cast_camera
+from anomap.sim.sensors._common import CameraView, cast_camera
 
 FloatArray = NDArray[np.float64]
 
@@ -33,7 +33,7 @@ FloatArray = NDArray[np.float64]
 _BLOCK = 1 << 15
 
 #: Rec. 709 luminance weights (for auto-exposure).
-_LUMA = np.array([0.2126, 0.7152, 0.0722])
+_LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,10 +120,58 @@ def render_rgb(
     """One frame of ``model`` through ``camera`` (e.g. ``model.camera()``) at ``T_map_cam``,
     lit by ``scene.lamp_rgb`` at the camera centre. rng: shot and read noise."""
     n_pixels = camera.width * camera.height
-    # The frame's shot/read noise does not depend on the scene: draw it (one call, the same
-    # stream as ever) on another core while the frame is cast and shaded.
-    noise = _parallel.background(lambda: rng.standard_normal((n_pixels, 3)))
-    view = cast_camera(raycaster, camera, T_map_cam)
+    # The frame's shot/read noise does not depend on the scene: draw it (one call) on another
+    # core while the frame is cast and shaded. float32 like the rest of the exposure chain.
+    noise = _parallel.background(lambda: rng.standard_normal((n_pixels, 3), dtype=np.float32))
+    # Unrefined: Embree's hit distances (~1e-6 relative, µm) are far finer than anything the
+    # shading resolves (textures, patch edges at mm to cm); the normals are exact either way.
+    view = cast_camera(raycaster, camera, T_map_cam, refine=False)
+    n = view.hits.range_m.size
+    radiance, reflectance, gain = _shade(scene, view, model)
+    z = noise.result()
+    if z.shape != (n, 3):  # cast_camera casts every pixel: width × height rays
+        msg = f"drew noise for {n_pixels} pixels, but the camera cast {n}"
+        raise RuntimeError(msg)
+    lut = _gamma_lut(model.gamma)
+    encoded = np.empty((n, 3), dtype=np.uint8)
+    gain32 = np.float32(gain)
+    full_well = np.float32(model.full_well_e)
+    read_var = np.float32((model.read_noise_e / model.full_well_e) ** 2)
+
+    def expose(sl: slice) -> None:
+        # signal = clip(radiance · gain, 0); noisy = clip(signal + σ z, 0, 1), in place.
+        signal = radiance[sl] * gain32
+        np.clip(signal, 0.0, None, out=signal)
+        # Shot noise (variance = signal / full well, in full-scale units) and read noise.
+        sigma = signal / full_well
+        sigma += read_var
+        np.sqrt(sigma, out=sigma)
+        noisy = z[sl]
+        noisy *= sigma
+        noisy += signal
+        np.clip(noisy, 0.0, 1.0, out=noisy)
+        # Gamma through a 16-bit lookup table: a power per channel of a 1080p frame costs
+        # more than the rest of the shading, and 16 bits of linear signal round to the same
+        # 8-bit codes.
+        noisy *= np.float32(65535.0)
+        np.rint(noisy, out=noisy)
+        np.take(lut, noisy.astype(np.int32), out=encoded[sl])
+
+    _parallel.for_blocks(expose, n, _BLOCK)
+    shape = (view.height, view.width)
+    return RgbImage(
+        rgb=encoded.reshape((*shape, 3)),
+        instance_id=view.hits.instance_id.reshape(shape),
+        reflectance=reflectance.reshape((*shape, 3)),
+        gain=float(gain),
+    )
+
+
+def _shade(
+    scene: Scene, view: CameraView, model: RgbModel
+) -> tuple[NDArray[np.float32], NDArray[np.float32], float]:
+    """Linear radiance (N, 3) and true reflectance (N, 3, NaN for a miss) of every pixel of
+    ``view`` (read-only float32), and the auto-exposure (or fixed) gain."""
     hits = view.hits
     n = hits.range_m.size
     hit = hits.hit
@@ -138,66 +186,51 @@ def render_rgb(
     refl_hit = surface.surface_rgb(scene, at_hits(hits.instance_id), at_hits(hits.point), normal)
     dirs = at_hits(view.dirs_map)
     r = at_hits(hits.range_m)
-    lamp = np.asarray(scene.lamp_rgb)[None, :]
-    radiance_hit = np.empty(refl_hit.shape)
+    m = r.size
+    lamp = np.asarray(scene.lamp_rgb, dtype=np.float32)[None, :]
+    ambient = np.float32(model.ambient)
+    # Geometry (cos θ / r²) in float64, then light and exposure in float32: the output is an
+    # 8-bit code through a 16-bit table, far coarser than float32's 6e-8 (the same model in
+    # fewer bytes and SIMD lanes twice as wide).
+    reflectance_hit = np.empty((m, 3), dtype=np.float32)
+    radiance_hit = np.empty((m, 3), dtype=np.float32)
+    luma_hit = np.empty(m, dtype=np.float32)
 
     def light(sl: slice) -> None:
-        cos_inc = np.abs(_vec.dot_rows(normal[sl], dirs[sl]))
-        irradiance = lamp * (cos_inc / np.maximum(r[sl] * r[sl], 1e-6))[:, None]
-        irradiance += model.ambient
-        np.multiply(refl_hit[sl], irradiance, out=radiance_hit[sl])
+        geo = np.abs(_vec.dot_rows(normal[sl], dirs[sl]))
+        rr = r[sl] * r[sl]
+        np.maximum(rr, 1e-6, out=rr)
+        geo /= rr
+        irradiance = lamp * geo.astype(np.float32)[:, None]
+        irradiance += ambient
+        refl = reflectance_hit[sl]
+        refl[...] = refl_hit[sl]
+        np.multiply(refl, irradiance, out=radiance_hit[sl])
+        # luminance, as _vec.dot_vec sums it (float32)
+        rad, lum = radiance_hit[sl], luma_hit[sl]
+        np.multiply(rad[:, 0], _LUMA[0], out=lum)
+        lum += rad[:, 2] * np.float32(_LUMA[2])
+        lum += rad[:, 1] * np.float32(_LUMA[1])
 
     # Per block of pixels (see _BLOCK): the same arithmetic, in cache, on all cores.
-    _parallel.for_blocks(light, r.size, _BLOCK)
+    _parallel.for_blocks(light, m, _BLOCK)
     if idx is None:
-        radiance = radiance_hit
-        reflectance = refl_hit.astype(np.float32)
+        radiance, reflectance, luma = radiance_hit, reflectance_hit, luma_hit
     else:
-        radiance = np.zeros((n, 3))
+        radiance = np.zeros((n, 3), dtype=np.float32)
         radiance[idx] = radiance_hit
         reflectance = np.full((n, 3), np.nan, dtype=np.float32)
-        reflectance[idx] = refl_hit
+        reflectance[idx] = reflectance_hit
+        luma = np.zeros(n, dtype=np.float32)  # a miss is black
+        luma[idx] = luma_hit
     if model.auto_exposure:
-        luma = _vec.dot_vec(radiance, _LUMA)
         level = float(np.percentile(luma, model.ae_percentile)) if n else 0.0
         gain = min(model.ae_target / level, model.max_gain) if level > 0 else model.max_gain
     else:
         gain = model.gain
-    z = noise.result()
-    if z.shape != (n, 3):  # cast_camera casts every pixel: width × height rays
-        msg = f"drew noise for {n_pixels} pixels, but the camera cast {n}"
-        raise RuntimeError(msg)
-    lut = _gamma_lut(model.gamma)
-    encoded = np.empty((n, 3), dtype=np.uint8)
-    read_var = (model.read_noise_e / model.full_well_e) ** 2
-
-    def expose(sl: slice) -> None:
-        # signal = clip(radiance · gain, 0); noisy = clip(signal + σ z, 0, 1), in place.
-        signal = radiance[sl] * gain
-        np.clip(signal, 0.0, None, out=signal)
-        # Shot noise (variance = signal / full well, in full-scale units) and read noise.
-        sigma = signal / model.full_well_e
-        sigma += read_var
-        np.sqrt(sigma, out=sigma)
-        noisy = z[sl]
-        noisy *= sigma
-        noisy += signal
-        np.clip(noisy, 0.0, 1.0, out=noisy)
-        # Gamma through a 16-bit lookup table: a power per channel of a 1080p frame costs
-        # more than the rest of the shading, and 16 bits of linear signal round to the same
-        # 8-bit codes.
-        noisy *= 65535.0
-        np.rint(noisy, out=noisy)
-        np.take(lut, noisy.astype(np.intp), out=encoded[sl])
-
-    _parallel.for_blocks(expose, n, _BLOCK)
-    shape = (view.height, view.width)
-    return RgbImage(
-        rgb=encoded.reshape((*shape, 3)),
-        instance_id=hits.instance_id.reshape(shape),
-        reflectance=reflectance.reshape((*shape, 3)),
-        gain=float(gain),
-    )
+    radiance.flags.writeable = False
+    reflectance.flags.writeable = False
+    return radiance, reflectance, float(gain)
 
 
 @functools.lru_cache(maxsize=8)

@@ -152,8 +152,9 @@ def render_thermal(
     n = hits.range_m.size
     t_surf_c = np.full(n, np.nan)
     eps = np.full(n, np.nan)
-    t_surf_c[idx] = surface.surface_temperature_c(scene, hits.instance_id[idx], hits.point[idx])
-    eps[idx] = surface.emissivity(scene, hits.instance_id[idx])
+    ids = np.take(hits.instance_id, idx)  # np.take: faster than fancy indexing, same values
+    t_surf_c[idx] = surface.surface_temperature_c(scene, ids, np.take(hits.point, idx, axis=0))
+    eps[idx] = surface.emissivity(scene, ids)
     # A pixel that sees nothing sees the surroundings: a blackbody at the reflected temperature.
     apparent = apparent_temperature_k(
         np.where(hit, t_surf_c + KELVIN_OFFSET, t_refl_k),
