@@ -193,6 +193,11 @@ def test_coco_bad_files_name_the_file_and_problem(tmp_path: Path) -> None:
     bad.write_text(json.dumps({"annotations": []}))
     with pytest.raises(FormatError, match="no 'images' list"):
         read_coco(bad)
+    doc = _coco_doc()
+    doc["annotations"][0]["category_id"] = float("inf")  # json writes Infinity, which it reads
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(FormatError, match=r"annotations\[0\]"):
+        read_coco(bad)
 
 
 def test_yolo_seg_polygons_and_boxes(tmp_path: Path) -> None:

@@ -453,7 +453,7 @@ def _truth_labels(truth: Path) -> dict[int, str]:
     try:
         objects = json.loads(path.read_text())
         return {int(o["instance_id"]): str(o.get("label", "")) for o in objects}
-    except (ValueError, KeyError, TypeError) as err:
+    except (ValueError, KeyError, TypeError, OverflowError) as err:
         msg = f"{path} is not a simulator objects.json ({err}); regenerate the inspection"
         raise InputError(msg) from err
 

@@ -222,7 +222,7 @@ def load_model(path: Path | str, *, feature_names: tuple[str, ...] | None = None
                 f"{side} is model format {sidecar.get('format')}, this anomap reads {MODEL_FORMAT}"
             )
             raise FormatError(msg)
-    except (ValueError, KeyError, TypeError) as err:
+    except (ValueError, KeyError, TypeError, OverflowError) as err:
         msg = f"{side} is not an anomap change model sidecar ({err}); retrain the model"
         raise FormatError(msg) from err
     if feature_names is not None and tuple(feature_names) != names:

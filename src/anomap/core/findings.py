@@ -339,7 +339,7 @@ class Finding:
                 object_id=object_id,
                 measurements=measurements,
             )
-        except (KeyError, TypeError, ValueError) as err:
+        except (KeyError, TypeError, ValueError, OverflowError) as err:
             msg = (
                 f"finding {d.get('id', '?')}: malformed record ({type(err).__name__}: {err}); "
                 "see docs/findings.md for the format"

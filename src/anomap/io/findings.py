@@ -298,7 +298,7 @@ def write_findings(path: Path | str, document: Mapping[str, Any]) -> tuple[Path,
     _validate(doc, "the findings to write")
     try:
         text = json.dumps(doc, indent=2, allow_nan=False)
-    except (TypeError, ValueError) as err:
+    except (TypeError, ValueError, OverflowError) as err:
         msg = f"findings document is not plain JSON ({err}); convert arrays with .tolist()"
         raise FormatError(msg) from err
     atomic_write_text(json_path, text + "\n")

@@ -87,7 +87,7 @@ def read_manifest(out_dir: Path | str, *, option: str = "--baseline") -> dict[st
         data = json.loads(path.read_text())
         version = int(data["schema_version"])
         data["recording"] = str(data["recording"])
-    except (ValueError, KeyError, TypeError) as err:
+    except (ValueError, KeyError, TypeError, OverflowError) as err:
         msg = f"{path} is not an anomap inspection manifest ({err}); re-run that inspection"
         raise InputError(msg) from err
     if version != MANIFEST_SCHEMA_VERSION:

@@ -287,7 +287,7 @@ def read_coco(
     categories = doc.get("categories") or []
     try:
         cat_names = {int(c["id"]): str(c.get("name", f"class_{c['id']}")) for c in categories}
-    except (TypeError, KeyError, ValueError) as err:
+    except (TypeError, KeyError, ValueError, OverflowError) as err:
         raise _coco_fail(p, f"bad 'categories' entry ({err})") from err
     if class_names is None:
         ordered = sorted(cat_names)
@@ -302,7 +302,7 @@ def read_coco(
     for k, im in enumerate(doc["images"]):
         try:
             images[int(im["id"])] = (str(im["file_name"]), int(im["height"]), int(im["width"]))
-        except (TypeError, KeyError, ValueError) as err:
+        except (TypeError, KeyError, ValueError, OverflowError) as err:
             raise _coco_fail(p, f"images[{k}] needs id, file_name, height, width ({err})") from err
     per_image: dict[int, list[tuple[int, NDArray[np.bool_], float]]] = {i: [] for i in images}
     for k, ann in enumerate(doc.get("annotations") or []):
@@ -325,7 +325,7 @@ def read_coco(
             _, h, w = images[image_id]
             m = _decode_segmentation(ann["segmentation"], h, w, where)
             score = float(ann.get("score", 1.0))
-        except (TypeError, KeyError, ValueError) as err:
+        except (TypeError, KeyError, ValueError, OverflowError) as err:
             problem = str(err) if isinstance(err, ValueError) else f"{where}: {err!r}"
             raise _coco_fail(p, problem) from err
         per_image[image_id].append((cat_to_id[cat], m, score))

@@ -156,7 +156,7 @@ def load_intrinsics_file(path: Path | str, *, camera: str | None = None) -> Came
                 msg = f"{path} has no camera {key!r}; it has {', '.join(cams)}"
                 raise CalibrationError(msg)
             return _from_kalibr(cams[key], path)
-    except (KeyError, TypeError, ValueError) as err:
+    except (KeyError, TypeError, ValueError, OverflowError) as err:
         msg = f"intrinsics file {path} lacks or mangles a field: {err}"
         raise CalibrationError(msg) from err
     msg = (

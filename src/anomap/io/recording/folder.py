@@ -845,7 +845,7 @@ def _load_manifest(path: Path) -> tuple[str, list[FolderSensor]]:
 def _int(value: Any, what: str, path: Path) -> int:
     try:
         return int(value)
-    except (TypeError, ValueError) as err:
+    except (TypeError, ValueError, OverflowError) as err:
         msg = f"{path}: {what} must be an integer, got {value!r}"
         raise RecordingError(msg) from err
 
@@ -894,7 +894,7 @@ def _camera_from_yaml(
         else:
             msg = f"{path}: camera {name!r} has intrinsics model {model!r}; use pinhole or fov"
             raise RecordingError(msg)
-    except (KeyError, TypeError, ValueError) as err:
+    except (KeyError, TypeError, ValueError, OverflowError) as err:
         msg = (
             f"{path}: camera {name!r} needs camera_info (width, height, K, P, ...) or intrinsics "
             f"(width, height, fx, fy, cx, cy); {err!r} is missing or malformed"
@@ -912,7 +912,7 @@ def _transform_from_yaml(raw: Any, child: str | None, stamp: int, path: Path) ->
         t = _matrix(raw["translation"], 3, f"translation of {child_frame}", path)
         q = _matrix(raw.get("rotation_xyzw", [0, 0, 0, 1]), 4, f"rotation of {child_frame}", path)
         stamp_ns = int(raw.get("stamp_ns", stamp))
-    except (KeyError, TypeError, ValueError, AttributeError) as err:
+    except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as err:
         msg = (
             f"{path}: a static transform needs parent, translation [x, y, z] and rotation_xyzw "
             f"[x, y, z, w]; {err!r} is missing or malformed"
