@@ -84,3 +84,24 @@ def warn_once(
     warning = category(message)
     warning.once_key = key
     warnings.warn(warning, stacklevel=stacklevel + 1)
+
+
+class CatalogError(InputError):
+    """The catalog cannot be opened or used as asked: a bad database URL, an unreachable
+    server, an ID that is not in it, a folder that is not an output it can add."""
+
+
+class TransitionError(CatalogError):
+    """A finding's status cannot go from where it is to where it was asked to go."""
+
+
+class ConflictError(CatalogError):
+    """Someone else changed the record since it was read (optimistic concurrency): read it
+    again and retry."""
+
+
+class CatalogIntegrityError(AnomapError):
+    """The catalog's content-addressed store does not hold what its database says (a blob is
+    missing or its bytes no longer hash to its name)."""
+
+    exit_code: int = 3

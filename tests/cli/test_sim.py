@@ -100,7 +100,12 @@ def test_demo_simulates_and_prints_the_report(
     out = tmp_path / "demo"
     code, text, err = run(["demo", "--out", str(out), "--duration", "1", "--scale", "0.25"], capsys)
     assert code == 0, err
-    assert text.strip().splitlines()[-1] == f"report: {out / 'inspect' / 'report.html'}"
+    *_, report, added, serve = text.strip().splitlines()
+    assert report == f"report: {out / 'inspect' / 'report.html'}"
+    # it ends by adding the inspection to the demo's catalog and saying how to serve it
+    db = f"sqlite:///{(out / 'anomap.db').resolve()}"
+    assert added.startswith(f"added {out / 'inspect'} as I1 to site demo of {db}")
+    assert serve.startswith(f"serve it: anomap serve --db {db}")
     data = json.loads((out / "info.json").read_text())
     assert data["rig"]["problems"] == []
     assert {s["name"] for s in data["rig"]["sensors"]} >= {"lidar", "thermal", "acoustic", "imu"}

@@ -8,6 +8,23 @@ import pytest
 from tests.hostile.harness import Case, cases_param, run_case
 from tests.hostile.test_outputs import _clouds
 
+
+def _empty_folder(tmp: Path, env: object) -> dict[str, Path]:
+    (tmp / "empty").mkdir()
+    return {"empty": tmp / "empty"}
+
+
+def _catalog(tmp: Path, env: object) -> dict[str, Path]:
+    """``{db}``: a SQLite catalog in ``{tmp}`` holding one inspection with finding F1 (new)."""
+    from tests.catalog.helpers import alarm, make_output
+
+    from anomap.jobs.catalog import run_catalog_add
+
+    out = make_output(tmp / "inputs", "a", [alarm(1, [0.0, 0.0, 0.0])])
+    run_catalog_add(out, db=f"sqlite:///{tmp / 'c.db'}")
+    return {"db": tmp / "c.db"}
+
+
 CASES = [
     # family 8: a voxel larger than the maps asked for a *larger* one
     Case(
@@ -32,6 +49,59 @@ CASES = [
     Case("extra-argument", ("info", "{tiny}", "{tiny}"), message="unexpected extra argument"),
     Case(
         "int-option-float", ("sim", "plenum", "--out", "{out}", "--seed", "1.5"), message="--seed"
+    ),
+    # the catalog: bad folders, URLs, databases and steps are one line, and make no database
+    Case(
+        "catalog-add-no-such-folder",
+        ("catalog", "add", "{tmp}/nothing", "--db", "sqlite:///{tmp}/c.db"),
+        message="does not exist",
+    ),
+    Case(
+        "catalog-add-not-an-inspect-output",
+        ("catalog", "add", "{empty}", "--db", "sqlite:///{tmp}/c.db"),
+        prepare=_empty_folder,
+        message="not an `anomap inspect` output",
+    ),
+    Case(
+        "catalog-add-zero-tolerance",
+        ("catalog", "add", "{tmp}", "--tolerance-m", "0", "--db", "sqlite:///{tmp}/c.db"),
+        message="--tolerance-m",
+    ),
+    Case("catalog-bad-url", ("catalog", "init", "--db", "mysql://u@h/db"), message="--db"),
+    Case("catalog-url-not-a-url", ("catalog", "init", "--db", "sqlite://"), message="--db"),
+    Case(
+        "catalog-unreachable-server",
+        ("catalog", "list", "--db", "postgresql+psycopg://nobody@127.0.0.1:1/none"),
+        message="cannot open the catalog",
+    ),
+    Case(
+        "catalog-no-catalog-yet",
+        ("catalog", "list", "--db", "sqlite:///{tmp}/none.db"),
+        message="catalog init",
+    ),
+    Case(
+        "catalog-illegal-transition",
+        ("catalog", "status", "F1", "resolved", "--user", "ana", "--db", "sqlite:///{db}"),
+        prepare=_catalog,
+        message="finding F1 is new; it can go to acknowledged or false_alarm, not resolved",
+    ),
+    Case(
+        "catalog-no-such-finding",
+        ("catalog", "status", "F9", "acknowledged", "--user", "ana", "--db", "sqlite:///{db}"),
+        prepare=_catalog,
+        message="no finding F9",
+    ),
+    Case(
+        "catalog-bad-status-filter",
+        ("catalog", "list", "--status", "closed", "--db", "sqlite:///{db}"),
+        prepare=_catalog,
+        message="--status",
+    ),
+    Case(
+        "catalog-bad-id",
+        ("catalog", "show", "X1", "--db", "sqlite:///{db}"),
+        prepare=_catalog,
+        message="not a catalog ID",
     ),
 ]
 

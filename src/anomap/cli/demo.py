@@ -53,3 +53,4 @@ def demo(
         stages.close()
     typer.echo(result.text)
     typer.echo(f"report: {result.report}")
+    typer.echo(result.catalog)

@@ -12,6 +12,9 @@ import typer
 
 from anomap.cli import align as align_cmd
 from anomap.cli import calibrate as calibrate_cmd
+from anomap.cli import catalog as catalog_cmd
+from anomap.cli import catalog_query as catalog_query_cmd
+from anomap.cli import catalog_status as catalog_status_cmd
 from anomap.cli import change as change_cmd
 from anomap.cli import change_dataset as change_dataset_cmd
 from anomap.cli import change_sitemap as change_sitemap_cmd
@@ -57,6 +60,11 @@ change_cmd.app.command("sitemap")(change_sitemap_cmd.sitemap)
 app.add_typer(calibrate_cmd.app, name="calibrate")
 app.command("thermal")(thermal_cmd.thermal)
 app.command("keyframes")(keyframes_cmd.keyframes)
+app.add_typer(catalog_cmd.app, name="catalog")
+catalog_cmd.app.command("list")(catalog_query_cmd.list_)
+catalog_cmd.app.command("show")(catalog_query_cmd.show)
+catalog_cmd.app.command("export")(catalog_query_cmd.export)
+catalog_cmd.app.command("status")(catalog_status_cmd.status)
 
 
 def _version(value: bool) -> None:

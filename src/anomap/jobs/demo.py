@@ -3,7 +3,9 @@
 ``out/sim/`` is an ``anomap sim`` output (recording, rig.yaml, truth/, config.resolved.yaml) of
 the machine room (TA-Mapping's quadruped with LiDAR, thermal and acoustic cameras);
 ``out/info.json`` is ``anomap info`` with the rig; ``out/inspect/`` is ``anomap inspect`` on the
-recording: map, findings and ``report.html``, the demo's report.
+recording: map, findings and ``report.html``, the demo's report; ``out/anomap.db`` is a site
+catalog (docs/catalog.md) the inspection is added to (site ``demo``; each rerun adds its new
+inspection, its findings linked to the earlier ones), with how to serve it.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from anomap.config.loading import load_model
 from anomap.core.recording import ProgressCallback
 from anomap.errors import InputError
 from anomap.io.jsonfile import write_json
+from anomap.jobs.catalog import run_catalog_add
 from anomap.jobs.info import RecordingReport, describe_path
 from anomap.jobs.inspect import InspectProgress, run_inspection
 from anomap.sim.scenes import DEFAULT_SCENE
@@ -23,6 +26,8 @@ from anomap.sim.simulate import SimConfig, simulate
 #: The demo's recording: the machine room's whole route (the radiator, the test board, the
 #: loud manipulator and the display are seen), about two minutes for ``make demo``.
 DEMO_DURATION_S = 40.0
+#: The demo's site catalog, in the demo's folder.
+DEMO_CATALOG = "anomap.db"
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,6 +38,8 @@ class DemoResult:
     report: Path
     info: Path
     text: str
+    #: what adding the inspection to the demo's catalog said, and how to serve the catalog
+    catalog: str = ""
 
 
 def run_demo(
@@ -75,6 +82,9 @@ def run_demo(
     inspection_result = run_inspection(
         inspection.recording, inspection.rig, out / "inspect", progress=inspect_progress
     )
+    # 4. the site catalog: the inspection added, and how to serve it
+    db = f"sqlite:///{(out / DEMO_CATALOG).resolve()}"
+    added = run_catalog_add(out / "inspect", site="demo", db=db)
     lines = [
         *result.lines(),
         f"recording: {inspection.recording} ({data['format']}, {data['message_count']} "
@@ -91,6 +101,9 @@ def run_demo(
         f"info: {info_path}",
         inspection_result.text().rsplit("\n", 1)[0],
     ]
+    catalog = "\n".join(
+        [added.text().rstrip("\n"), f"serve it: anomap serve --db {db}  (coming with the API)"]
+    )
     return DemoResult(
         recording=inspection.recording,
         rig=inspection.rig,
@@ -98,4 +111,5 @@ def run_demo(
         report=inspection_result.report,
         info=info_path,
         text="\n".join(lines),
+        catalog=catalog,
     )
