@@ -10,6 +10,8 @@ same sweeps, and their ratio, as one JSON object.
 
     .venv/bin/python bench/bench_mapping_matrix.py            # the whole matrix (~10 min, 2 cores)
     .venv/bin/python bench/bench_mapping_matrix.py --quick    # 3 cases
+    .venv/bin/python bench/bench_mapping_matrix.py --seeds 3,7,31   # held-out driver seeds
+    .venv/bin/python bench/bench_mapping_matrix.py --lidars livox --seeds 22,3   # the rosette
 """
 
 from __future__ import annotations

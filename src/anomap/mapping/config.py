@@ -58,6 +58,25 @@ class LidarOdometryConfig(StageModel):
     its 1 m voxels)."""
     min_motion_m: PositiveFloat = 0.1
     """Motion below which the adaptive threshold is not updated (KISS-ICP's default)."""
+    accumulate_s: NonNegativeFloat | None = None
+    """Register consecutive sweeps together, as one deskewed frame covering (at least 90 % of)
+    this many seconds; each sweep keeps its own pose, moved back along the frame's motion. For
+    non-repetitive (prism, rosette) scanners such as the Livox Mid-40/70, whose 0.1 s frame
+    draws one sparse curve over the field of view: in the simulated machine room a 0.1 s
+    Mid-70 frame (one beam, 70 deg cone) registered to the first one lost track at scan 1.
+    None: 0.4 s (the middle of the 0.3-0.5 s that LiDAR-inertial pipelines for Livox
+    scanners integrate) when the first sweep has a single ``ring`` value (one beam drawing a
+    3-D sweep is a scanner of that kind), else 0 (a spinning LiDAR covers its field of view in
+    every sweep)."""
+    point_to_plane: bool = True
+    """After KISS-ICP's point-to-point ICP, refine each sweep's pose by point-to-plane ICP (Open3D,
+    Tukey kernel of KISS-ICP's adaptive threshold) against the local map. Point-to-point
+    residuals on a large plane pull along it towards the stored samples of the same ring lines
+    (no motion): a level LiDAR under a flat ceiling, driven straight and level, under-estimated
+    the motion along the route by ~7 % (simulated soffit, docs/mapping.md). Along a direction
+    that almost no matched surface faces (< 2 % of the point-to-plane Hessian's translation
+    weight: the height when registering on walls only), the point-to-point translation is
+    kept: point-to-plane sees nothing there."""
     deskew: bool = True
     """Correct the motion during a sweep from per-point time (KISS-ICP's constant-velocity
     deskew, with the IMU's rotation over the sweep when there is one)."""

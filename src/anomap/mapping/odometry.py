@@ -24,13 +24,14 @@ from __future__ import annotations
 import math
 import warnings
 from collections import deque
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from anomap.core.pointcloud import PointCloud
 from anomap.core.records import ImuRecord, ScanRecord
 from anomap.core.transforms import invert_T, rotation_angle_deg
 from anomap.errors import DataQualityWarning, MappingError
@@ -73,7 +74,8 @@ def resolve_lidar_config(
     The site's scale is the range distribution of the first sweep: the 95th percentile sets the
     voxel (``voxel_range_divisor``), the 99th the max range. KISS-ICP derives both from the
     sensor's nominal range instead, which indoors is ten times the site. ``rings``: the sweep's
-    number of beams (distinct ``ring`` values), which sets ``max_points_per_voxel``.
+    number of beams (distinct ``ring`` values), which sets ``max_points_per_voxel``, and
+    ``accumulate_s`` (a single beam drawing a 3-D sweep is a prism scanner: accumulate).
     """
     ranges = scan_ranges(points)
     ranges = ranges[np.isfinite(ranges) & (ranges > config.min_range_m)]
@@ -92,8 +94,12 @@ def resolve_lidar_config(
     per_voxel = config.max_points_per_voxel
     if per_voxel is None:
         per_voxel = _DEFAULT_POINTS_PER_VOXEL if not rings else points_per_voxel(rings)
+    accumulate = config.accumulate_s
+    if accumulate is None:
+        accumulate = NON_REPETITIVE_ACCUMULATE_S if rings == 1 else 0.0
     return config.model_copy(
         update={
+            "accumulate_s": accumulate,
             "voxel_size_m": voxel,
             "max_range_m": max_range,
             "initial_threshold_m": threshold,
@@ -103,6 +109,8 @@ def resolve_lidar_config(
 
 
 _DEFAULT_POINTS_PER_VOXEL = 5
+#: Seconds of sweeps registered together from a single-beam scanner (LidarOdometryConfig).
+NON_REPETITIVE_ACCUMULATE_S = 0.4
 
 
 def points_per_voxel(rings: int) -> int:
@@ -168,10 +176,120 @@ def predict_motion(
     return out
 
 
+def refine_point_to_plane(
+    source: FloatArray,
+    map_points: FloatArray,
+    T_guess: FloatArray,
+    *,
+    max_distance_m: float,
+    kernel_m: float,
+    normals_radius_m: float,
+    max_iterations: int = 10,
+    min_surface_share: float = 0.02,
+) -> FloatArray:
+    """``T_guess`` (4, 4) refined by point-to-plane ICP (Open3D) of ``source: (N, 3)`` (sensor
+    frame) against ``map_points: (M, 3)`` (odom frame), with a Tukey kernel of ``kernel_m``.
+
+    KISS-ICP's point-to-point residuals have components *along* a surface: on a large plane
+    (a ceiling, a floor) they pull a sweep towards the map's stored samples of the same ring
+    lines, i.e. towards no motion along the plane. Point-to-plane residuals have none, so
+    along a plane only the structures across it (piers, girders, walls) decide. Returns
+    ``T_guess`` when the map is too small to fit normals.
+    """
+    import open3d as o3d
+
+    if map_points.shape[0] < 20 or source.shape[0] < 20:
+        return T_guess
+    reg = o3d.pipelines.registration
+    target = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(map_points)))
+    target.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(normals_radius_m, 20))
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(source)))
+    result = reg.registration_icp(
+        cloud,
+        target,
+        max_distance_m,
+        np.asarray(T_guess, dtype=np.float64),
+        reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=kernel_m)),
+        reg.ICPConvergenceCriteria(max_iteration=max_iterations),
+    )
+    out: FloatArray = np.asarray(result.transformation, dtype=np.float64)
+    if not np.isfinite(out).all():
+        return T_guess
+    # along a direction that (almost) no surface faces, point-to-plane sees nothing: keep the
+    # guess's translation there (walls only: the height; a long tunnel: the axis)
+    normals = np.asarray(target.normals)
+    if normals.shape[0] != map_points.shape[0]:
+        return out
+    share = surface_share(
+        source @ out[:3, :3].T + out[:3, 3], map_points, normals, max_distance_m=max_distance_m
+    )
+    if share is None:
+        return T_guess
+    w, v = share
+    weak = v[:, w < min_surface_share]
+    if weak.shape[1]:
+        shift = out[:3, 3] - T_guess[:3, 3]
+        out = out.copy()
+        out[:3, 3] -= weak @ (weak.T @ shift)
+    return out
+
+
+def surface_share(
+    points: FloatArray,
+    map_points: FloatArray,
+    map_normals: FloatArray,
+    *,
+    max_distance_m: float,
+) -> tuple[FloatArray, FloatArray] | None:
+    """How much of the surface under ``points: (N, 3)`` faces each direction: eigenvalues (3,),
+    ascending, and eigenvectors (3, 3) (columns) of ``mean(n n^T)`` over the points' nearest
+    map points within ``max_distance_m`` (``map_normals``: unit normals of ``map_points``).
+
+    The translation block of the point-to-plane Hessian, per correspondence: a direction with
+    a share near 0 is one no surface constrains (the height between walls only, the axis of a
+    smooth tunnel). None without correspondences.
+    """
+    from scipy.spatial import cKDTree
+
+    if points.shape[0] == 0 or map_points.shape[0] == 0:
+        return None
+    distance, nearest = cKDTree(map_points).query(points, distance_upper_bound=max_distance_m)
+    hit = np.isfinite(distance)
+    if not bool(hit.any()):
+        return None
+    n = map_normals[nearest[hit]]
+    w, v = np.linalg.eigh(n.T @ n / n.shape[0])
+    return w, v
+
+
 def motion_rates(delta: FloatArray, dt_s: float) -> tuple[float, float]:
     """Speed (m/s) and turn rate (deg/s) of the motion ``delta`` (4, 4) over ``dt_s``."""
     dt = max(dt_s, 1e-6)
     return float(np.linalg.norm(delta[:3, 3])) / dt, float(rotation_angle_deg(delta[:3, :3])) / dt
+
+
+def merge_sweeps(scans: Sequence[ScanRecord]) -> ScanRecord:
+    """One sweep of the points of consecutive ``scans``, stamped at the first one's stamp.
+
+    ``time_offset_s`` of each point is made relative to that stamp (a sweep without the field
+    counts as measured at its stamp); ``ring`` is kept when every sweep has it, other fields
+    are dropped (the odometry reads neither).
+    """
+    first = scans[0]
+    positions = np.concatenate([s.cloud.positions for s in scans])
+    offsets = []
+    for s in scans:
+        own = s.cloud.fields.get("time_offset_s")
+        shift = (s.stamp_ns - first.stamp_ns) / _NS
+        n = s.cloud.positions.shape[0]
+        offsets.append(
+            np.full(n, shift) if own is None else np.asarray(own, dtype=np.float64) + shift
+        )
+    fields: dict[str, NDArray[np.generic]] = {"time_offset_s": np.concatenate(offsets)}
+    rings = [s.cloud.fields.get("ring") for s in scans]
+    if all(r is not None for r in rings):
+        fields["ring"] = np.concatenate([np.asarray(r) for r in rings if r is not None])
+    return ScanRecord(first.stamp_ns, first.frame_id, PointCloud(positions, fields))
 
 
 class Occupancy:
@@ -294,6 +412,26 @@ class LidarOdometry:
         """Time between the last two registered sweeps."""
         return self._last_dt_s
 
+    def pose_before(
+        self,
+        T_end: FloatArray,
+        end_ns: int,
+        t_ns: int,
+        *,
+        rotation_prior: Callable[[int, int], FloatArray | None] | None = None,
+    ) -> FloatArray:
+        """The LiDAR pose (4, 4) at ``t_ns`` <= ``end_ns``, moved back from ``T_end`` (the pose at
+        ``end_ns``) along the last estimated motion, with the IMU's rotation when given."""
+        back_s = (end_ns - t_ns) / _NS
+        if back_s <= 0:
+            return T_end.copy()
+        R_back = rotation_prior(t_ns, end_ns) if rotation_prior is not None else None
+        motion = predict_motion(
+            self.last_delta, back_s / self._last_dt_s, R_back, self._T_base_lidar
+        )
+        out: FloatArray = T_end @ invert_T(motion)
+        return out
+
     def register(
         self,
         scan: ScanRecord,
@@ -411,6 +549,15 @@ class LidarOdometry:
             kernel=sigma,
         )
         new_pose = np.asarray(new_pose, dtype=np.float64)
+        if cfg.point_to_plane and np.isfinite(new_pose).all():
+            new_pose = refine_point_to_plane(
+                source,
+                self._local_map.point_cloud(),
+                new_pose,
+                max_distance_m=3.0 * sigma,
+                kernel_m=sigma,
+                normals_radius_m=2.0 * self._voxel,
+            )
 
         # 7. a plausible motion (and the IMU's rotation), or the track is lost
         delta = invert_T(self.last_pose) @ new_pose if np.isfinite(new_pose).all() else None
@@ -468,16 +615,8 @@ class LidarOdometry:
         self.registered += 1
 
         # the pose at the header stamp: back along the sweep's estimated motion
-        T_stamp = new_pose.copy()
-        back_s = (end_ns - scan.stamp_ns) / _NS
-        if back_s > 0:
-            R_back = None
-            if imu_used and rotation_prior is not None:
-                R_back = rotation_prior(scan.stamp_ns, end_ns)
-            sweep_motion = predict_motion(
-                self.last_delta, back_s / self._last_dt_s, R_back, self._T_base_lidar
-            )
-            T_stamp = new_pose @ invert_T(sweep_motion)
+        prior_used = rotation_prior if imu_used else None
+        T_stamp = self.pose_before(new_pose, end_ns, scan.stamp_ns, rotation_prior=prior_used)
         return RegisteredScan(
             index, scan.stamp_ns, end_ns, T_stamp, new_pose, frame_downsample, imu_used
         )
@@ -566,7 +705,10 @@ def run_lidar_odometry(
     imu_used = 0
     n_scans = 0
     R_level_odom = np.eye(3)
-    first_end: list[Any] = [np.eye(4), 0.0]  # the first sweep's end pose and its stamp offset
+    # the first registered frame: its end pose, end stamp and (pose index, stamp) of its sweeps
+    first_frame: list[Any] = [np.eye(4), 0, []]
+    pending_frame: list[tuple[int, ScanRecord]] = []  # sweeps waiting to be accumulated
+    frames = [0, 0]  # frames registered, and with the IMU's rotation
     force_state: list[Any] = [np.zeros(3), np.iinfo(np.int64).min]  # sum in odom, last stamp
     period = [np.iinfo(np.int64).max]  # the shortest time between registered sweeps
     gaps: list[tuple[float, int, int]] = []  # (seconds, scan index, stamp) of bridged jumps
@@ -612,6 +754,21 @@ def run_lidar_odometry(
                     R_level_odom = R_level_imu @ R_lidar_imu.T
             odometry = LidarOdometry(resolved, R_level_odom=R_level_odom, T_base_lidar=T_base_lidar)
             builder = KeyframeBuilder(resolved_kf, R_level_odom=R_level_odom)
+        members = [(index, scan)]
+        if resolved.accumulate_s:
+            pending_frame.append((index, scan))
+            first_scan = pending_frame[0][1]
+            if sweep_end_ns(scan) - first_scan.stamp_ns < 0.9 * resolved.accumulate_s * _NS:
+                return
+            members = list(pending_frame)
+            pending_frame.clear()
+        register_frame(members)
+
+    def register_frame(members: list[tuple[int, ScanRecord]]) -> None:
+        nonlocal imu_used
+        assert odometry is not None and builder is not None
+        index = members[0][0]
+        scan = members[0][1] if len(members) == 1 else merge_sweeps([m[1] for m in members])
         previous_end = odometry.last_end_ns
         result = odometry.register(scan, index=index, rotation_prior=prior)
         if isinstance(result, SkippedScan):
@@ -619,24 +776,40 @@ def run_lidar_odometry(
             return
         if previous_end is not None and result.imu_used:
             update_gyro_bias(previous_end, result.end_ns, odometry.last_delta[:3, :3])
-        assert builder is not None
-        if len(poses) == 1 and odometry.registered == 2:
-            # the first sweep's stamp pose needed a velocity, known only now
-            poses[0] = first_end[0] @ invert_T(
-                scale_motion(odometry.last_delta, first_end[1] / odometry.last_dt_s)
-            )
-        elif not poses:
-            first_end[:] = [result.T_odom_lidar_end, (result.end_ns - result.stamp_ns) / _NS]
-        if stamps:
-            gap = result.stamp_ns - stamps[-1]
-            period[0] = min(period[0], gap)
-            if gap > 2.5 * period[0]:
-                gaps.append((gap / _NS, index, result.stamp_ns))
+        used_prior = prior if result.imu_used else None
+        if odometry.registered == 2:
+            # the first frame's stamp poses needed a velocity, known only now
+            T_end, end_ns, firsts = first_frame
+            for k, stamp_ns in firsts:
+                poses[k] = odometry.pose_before(T_end, end_ns, stamp_ns, rotation_prior=prior)
+        elif odometry.registered == 1:
+            first_frame[:] = [
+                result.T_odom_lidar_end,
+                result.end_ns,
+                [(len(poses) + k, m[1].stamp_ns) for k, m in enumerate(members)],
+            ]
         builder.add(result)
-        stamps.append(result.stamp_ns)
-        poses.append(result.T_odom_lidar)
-        indices.append(index)
-        imu_used += int(result.imu_used)
+        for member_index, member in members:
+            if stamps:
+                gap = member.stamp_ns - stamps[-1]
+                period[0] = min(period[0], gap)
+                if gap > 2.5 * period[0]:
+                    gaps.append((gap / _NS, member_index, member.stamp_ns))
+            stamps.append(member.stamp_ns)
+            poses.append(
+                result.T_odom_lidar
+                if len(members) == 1
+                else odometry.pose_before(
+                    result.T_odom_lidar_end,
+                    result.end_ns,
+                    member.stamp_ns,
+                    rotation_prior=used_prior,
+                )
+            )
+            indices.append(member_index)
+        imu_used += len(members) * int(result.imu_used)
+        frames[0] += 1
+        frames[1] += int(result.imu_used)
         if R_lidar_imu is not None and len(imu):
             # gravity over the whole run: the IMU's forces turned into the odometry frame
             f_sum, count = specific_force_sum(imu.series(), force_state[1], result.end_ns)
@@ -646,7 +819,7 @@ def run_lidar_odometry(
                 )
             force_state[1] = result.end_ns
         if progress is not None:
-            progress(index + 1, total_scans)
+            progress(members[-1][0] + 1, total_scans)
         imu.drop_before(result.end_ns - 2 * _NS)
 
     def update_gyro_bias(t0: int, t1: int, R_registered: FloatArray) -> None:
@@ -681,6 +854,8 @@ def run_lidar_odometry(
             process(*pending.popleft())
     while pending:
         process(*pending.popleft())
+    if pending_frame:
+        register_frame(list(pending_frame))
 
     # what was skipped, once per kind
     if T_base_imu is None and config.imu_rotation != "none":
@@ -727,7 +902,7 @@ def run_lidar_odometry(
         )
         raise MappingError(msg)
     mode = imu_mode()
-    if mode is not None and registered_without_imu(imu_used, len(stamps)):
+    if mode is not None and registered_without_imu(frames[1], frames[0]):
         warnings.warn(
             f"the IMU covered only {imu_used} of {len(stamps)} scans (gaps or lag); the others "
             "used the constant-velocity rotation",
@@ -757,6 +932,14 @@ def run_lidar_odometry(
         stats=stats,
         scan_indices=np.asarray(indices, dtype=np.int64),
     )
+
+
+def sweep_end_ns(scan: ScanRecord) -> int:
+    """The time of a sweep's last point (its stamp without per-point times)."""
+    offsets = scan.cloud.fields.get("time_offset_s")
+    if offsets is None or offsets.size == 0:
+        return scan.stamp_ns
+    return scan.stamp_ns + round(float(np.nanmax(offsets)) * _NS)
 
 
 def registered_without_imu(imu_used: int, registered: int) -> bool:
