@@ -103,6 +103,28 @@ CASES = [
         prepare=_catalog,
         message="not a catalog ID",
     ),
+    # the API's users and server
+    Case(
+        "user-add-unknown-role",
+        ("user", "add", "ana", "--role", "boss", "--db", "sqlite:///{tmp}/c.db"),
+        message="--role 'boss' is not a role",
+    ),
+    Case(
+        "user-add-viewer-without-site",
+        ("user", "add", "ana", "--role", "viewer", "--db", "sqlite:///{tmp}/c.db"),
+        message="needs --site",
+    ),
+    Case(
+        "user-token-no-such-user",
+        ("user", "token", "nobody", "--db", "sqlite:///{db}"),
+        prepare=_catalog,
+        message="no user 'nobody'",
+    ),
+    Case(
+        "serve-bad-port",
+        ("serve", "--db", "sqlite:///{tmp}/c.db", "--port", "70000"),
+        message="--port 70000",
+    ),
 ]
 
 

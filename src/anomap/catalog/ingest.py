@@ -42,6 +42,7 @@ from anomap.catalog.models import (
     Site,
 )
 from anomap.catalog.store import sha256_file
+from anomap.catalog.webhooks import enqueue
 from anomap.change.history import match_by_position
 from anomap.core.findings import finding_kind, finding_object_id
 from anomap.errors import CatalogError, InputError
@@ -284,6 +285,18 @@ def _link_findings(
                 )
             )
             new += 1
+            if finding.level == "alarm":
+                event = {
+                    "finding_id": finding.id,
+                    "site_id": site.id,
+                    "site": site.name,
+                    "inspection_id": inspection.id,
+                    "kind": kind,
+                    "label": finding.label,
+                    "level": finding.level,
+                    "center": [x, y, z],
+                }
+                enqueue(session, site.id, "alarm", event)
         else:
             seen = session.get(Asset, finding.asset_id)
             if seen is not None:
@@ -353,12 +366,14 @@ def add_output(
     *,
     site: str | None = None,
     tolerance_m: float = DEFAULT_TOLERANCE_M,
+    source: str | None = None,
 ) -> AddResult:
     """Add the ``anomap inspect`` output ``out_dir`` (a folder, or one :func:`read_output`
     read) to ``catalog`` (module docstring). site: its site's name (default ``default``, made
     when new); tolerance_m: how far a finding may lie from the site's earlier one to be it.
-    Raises InputError for a folder that is not an inspect output, CatalogError when the
-    catalog cannot take it."""
+    source: what to record as where it came from (default: the folder's path). Raises
+    InputError for a folder that is not an inspect output, CatalogError when the catalog
+    cannot take it."""
     site_name = check_options(site, tolerance_m)
     folder = out_dir if isinstance(out_dir, OutputFolder) else read_output(out_dir)
     with catalog.sessions() as session:
@@ -373,7 +388,7 @@ def add_output(
             if found is not None:
                 result = AddResult(found.id, found.site.name, added=False)
             else:
-                result = _insert(catalog, session, folder, site_name, tolerance_m, written)
+                result = _insert(catalog, session, folder, site_name, tolerance_m, written, source)
     except BaseException:
         _take_back(catalog, written)
         raise
@@ -389,6 +404,7 @@ def _insert(
     site_name: str,
     tolerance_m: float,
     written: Sequence[str],
+    source: str | None = None,
 ) -> AddResult:
     # another add may have taken back a blob this one found in place: put it back
     for rel, sha, _ in folder.files:
@@ -420,7 +436,7 @@ def _insert(
         anomap_version=str(m.get("anomap_version", "")),
         outputs={p: s for p, s, _ in folder.files},
         manifest=json.loads(json.dumps(m)),
-        source_path=str(folder.path.resolve()),
+        source_path=source or str(folder.path.resolve()),
     )
     session.add(inspection)
     session.flush()

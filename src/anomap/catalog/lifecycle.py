@@ -23,6 +23,7 @@ from sqlalchemy.orm.exc import StaleDataError
 
 from anomap.catalog.db import Catalog, lock_for_writing
 from anomap.catalog.models import STATUSES, Asset, AssetOperation, AuditLog, Finding
+from anomap.catalog.webhooks import enqueue
 from anomap.errors import CatalogError, ConflictError, InputError, TransitionError
 
 #: Where each status may go.
@@ -97,15 +98,46 @@ def set_status(
                 comment=comment,
             )
             session.add(entry)
+            before = finding.status
             finding.status = to
             finding.updated_utc = dt.datetime.now(dt.UTC)
             session.flush()
+            # the webhook event is queued in the change's transaction: both land or neither
+            event = {
+                "finding_id": finding.id,
+                "site_id": finding.site_id,
+                "from": before,
+                "to": to,
+                "user": user,
+                "comment": comment,
+                "version": finding.version,
+            }
+            enqueue(session, finding.site_id, "status", event)
     except StaleDataError as err:
         msg = (
             f"finding F{finding_id} was changed by someone else meanwhile; read it again and retry"
         )
         raise ConflictError(msg) from err
     return finding, entry
+
+
+def add_comment(catalog: Catalog, finding_id: int, *, user: str, text: str) -> AuditLog:
+    """A comment on a finding: an audit entry whose status stays as it is (from = to); the
+    finding's version does not change."""
+    if not text.strip():
+        msg = "a comment needs some text"
+        raise InputError(msg)
+    with catalog.writes.begin() as session:
+        finding = get_finding(session, finding_id)
+        entry = AuditLog(
+            finding_id=finding.id,
+            user_name=user,
+            from_status=finding.status,
+            to_status=finding.status,
+            comment=text,
+        )
+        session.add(entry)
+    return entry
 
 
 def audit_trail(session: Session, finding_id: int) -> list[AuditLog]:

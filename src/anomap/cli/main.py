@@ -26,8 +26,10 @@ from anomap.cli import keyframes as keyframes_cmd
 from anomap.cli import map as map_cmd
 from anomap.cli import repeat as repeat_cmd
 from anomap.cli import rig as rig_cmd
+from anomap.cli import serve as serve_cmd
 from anomap.cli import sim as sim_cmd
 from anomap.cli import thermal as thermal_cmd
+from anomap.cli import user as user_cmd
 from anomap.cli.common import STATE, print_error, print_warning
 from anomap.cli.signals import (
     Interrupted,
@@ -65,6 +67,8 @@ catalog_cmd.app.command("list")(catalog_query_cmd.list_)
 catalog_cmd.app.command("show")(catalog_query_cmd.show)
 catalog_cmd.app.command("export")(catalog_query_cmd.export)
 catalog_cmd.app.command("status")(catalog_status_cmd.status)
+app.command("serve")(serve_cmd.serve)
+app.add_typer(user_cmd.app, name="user")
 
 
 def _version(value: bool) -> None:

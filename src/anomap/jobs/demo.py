@@ -101,9 +101,7 @@ def run_demo(
         f"info: {info_path}",
         inspection_result.text().rsplit("\n", 1)[0],
     ]
-    catalog = "\n".join(
-        [added.text().rstrip("\n"), f"serve it: anomap serve --db {db}  (coming with the API)"]
-    )
+    catalog = "\n".join([added.text().rstrip("\n"), f"serve it: anomap serve --db {db}"])
     return DemoResult(
         recording=inspection.recording,
         rig=inspection.rig,
