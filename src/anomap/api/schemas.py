@@ -9,7 +9,14 @@ from pydantic import BaseModel, ConfigDict, Field
 
 
 class Out(BaseModel):
-    model_config = ConfigDict(extra="ignore")
+    # NaN/inf never leave as numbers (the catalog stores the findings' NaN as null)
+    model_config = ConfigDict(extra="ignore", allow_inf_nan=False)
+
+
+class In(BaseModel):
+    """A request body: no NaN/inf (docs/guarantees.md)."""
+
+    model_config = ConfigDict(allow_inf_nan=False)
 
 
 class Me(Out):
@@ -19,7 +26,7 @@ class Me(Out):
     roles: dict[str, str] = Field(description="site id -> role")
 
 
-class LoginIn(BaseModel):
+class LoginIn(In):
     name: str = Field(min_length=1, max_length=200)
     password: str = Field(min_length=1, max_length=1000)
 
@@ -108,12 +115,12 @@ class FindingDetail(FindingOut):
     audit: list[AuditOut]
 
 
-class StatusIn(BaseModel):
+class StatusIn(In):
     status: str = Field(description="acknowledged, in_work, resolved or false_alarm")
     comment: str = Field(default="", max_length=10_000)
 
 
-class CommentIn(BaseModel):
+class CommentIn(In):
     text: str = Field(min_length=1, max_length=10_000)
 
 
@@ -145,7 +152,7 @@ class AddOut(Out):
     bytes_written: int
 
 
-class WebhookIn(BaseModel):
+class WebhookIn(In):
     url: str = Field(max_length=2000)
     events: list[str] = Field(default_factory=lambda: ["alarm", "status"])
 
