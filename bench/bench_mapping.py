@@ -29,17 +29,7 @@ from typing import Any
 
 import numpy as np
 
-
-def _laps(route: np.ndarray, length_m: float) -> np.ndarray:
-    lap = route[:-1]
-    points = [lap[0]]
-    total, i = 0.0, 1
-    while total < length_m:
-        p = lap[i % len(lap)]
-        total += float(np.linalg.norm(p - points[-1]))
-        points.append(p)
-        i += 1
-    return np.asarray(points)
+from anomap.sim.platforms import laps
 
 
 def simulate_loop(out: Path, *, loop_m: float, speed_m_s: float, scale: float) -> Path:
@@ -48,7 +38,7 @@ def simulate_loop(out: Path, *, loop_m: float, speed_m_s: float, scale: float) -
     from anomap.sim.simulate import SimConfig, simulate
 
     route = machine_room.route_waypoints
-    machine_room.route_waypoints = lambda scene: _laps(route(scene), loop_m)  # type: ignore[assignment]
+    machine_room.route_waypoints = lambda scene: laps(route(scene), loop_m)  # type: ignore[assignment]
     try:
         simulate(
             SimConfig(

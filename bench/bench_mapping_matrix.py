@@ -29,23 +29,13 @@ from typing import Any
 
 import numpy as np
 
+from anomap.sim.platforms import laps
+
 LIDARS = {
     "vlp16": ("lidar_vlp16", "/velodyne_points"),
     "os1_32": ("lidar_os1_32", "/ouster/points"),
     "livox": ("lidar_livox_mid70", "/livox/lidar"),
 }
-
-
-def _laps(route: np.ndarray, length_m: float) -> np.ndarray:
-    lap = route[:-1]
-    points = [lap[0]]
-    total, i = 0.0, 1
-    while total < length_m:
-        p = lap[i % len(lap)]
-        total += float(np.linalg.norm(p - points[-1]))
-        points.append(p)
-        i += 1
-    return np.asarray(points)
 
 
 def simulate_case(
@@ -79,7 +69,7 @@ def simulate_case(
     )
     route = machine_room.route_waypoints
     if scene == "machine_room":
-        machine_room.route_waypoints = lambda s: _laps(route(s), speed * duration + 10)  # type: ignore[assignment]
+        machine_room.route_waypoints = lambda s: laps(route(s), speed * duration + 10)  # type: ignore[assignment]
     try:
         simulate(config, out)
         profile = plan_inspection(resolve_config(config), 0, ()).profile

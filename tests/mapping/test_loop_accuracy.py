@@ -16,21 +16,9 @@ import pytest
 
 from anomap.jobs.map import run_mapping
 from anomap.mapping.config import MapConfig, MapJobConfig
+from anomap.sim.platforms import laps
 
 LOOP_M = 25.0
-
-
-def _laps(route: np.ndarray, length_m: float) -> np.ndarray:
-    """The closed route walked on until ``length_m``."""
-    lap = route[:-1]
-    points = [lap[0]]
-    total, i = 0.0, 1
-    while total < length_m:
-        p = lap[i % len(lap)]
-        total += float(np.linalg.norm(p - points[-1]))
-        points.append(p)
-        i += 1
-    return np.asarray(points)
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +30,7 @@ def loop_recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
     route = machine_room.route_waypoints
     out = tmp_path_factory.mktemp("loop") / "sim"
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(machine_room, "route_waypoints", lambda scene: _laps(route(scene), LOOP_M))
+        mp.setattr(machine_room, "route_waypoints", lambda scene: laps(route(scene), LOOP_M))
         config = SimConfig(
             scene="machine_room",
             sensors=("lidar_vlp16", "imu"),

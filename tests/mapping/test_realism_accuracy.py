@@ -11,27 +11,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from anomap.jobs.map import run_mapping
-from anomap.sim.platforms import PlatformConfig
+from anomap.sim.platforms import PlatformConfig, laps
 from anomap.sim.realism import DriverRealism
 from anomap.sim.simulate import SimConfig, plan_inspection, resolve_config, simulate
 
 SEED = 22
-
-
-def _laps(route: np.ndarray, length_m: float) -> np.ndarray:
-    lap = route[:-1]
-    points = [lap[0]]
-    total, i = 0.0, 1
-    while total < length_m:
-        p = lap[i % len(lap)]
-        total += float(np.linalg.norm(p - points[-1]))
-        points.append(p)
-        i += 1
-    return np.asarray(points)
 
 
 def test_randomised_driver_loop_within_3_cm(tmp_path: Path) -> None:
@@ -51,7 +38,7 @@ def test_randomised_driver_loop_within_3_cm(tmp_path: Path) -> None:
     route = machine_room.route_waypoints
     out = tmp_path / "sim"
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(machine_room, "route_waypoints", lambda scene: _laps(route(scene), 25.0))
+        mp.setattr(machine_room, "route_waypoints", lambda scene: laps(route(scene), 25.0))
         simulate(config, out)
     truth = out / "truth" / "trajectory.tum"
     result = run_mapping(out / "recording", out / "rig.yaml", tmp_path / "map", truth_path=truth)

@@ -10,6 +10,7 @@ status changes are optimistic: GET gives ``ETag: "VERSION"``, the change needs
 # no `from __future__ import annotations`: FastAPI reads the routes' annotations, which name
 # the closure's own User dependency
 
+import dataclasses
 import datetime as dt
 import mimetypes
 import tempfile
@@ -503,15 +504,7 @@ def create_app(
                 )
             read = read_output(folder)
             r = add_output(catalog, read, site=site_name, source=f"upload:{first}")
-        return {
-            "inspection_id": r.inspection_id,
-            "site": r.site,
-            "added": r.added,
-            "new_findings": r.new_findings,
-            "linked_findings": r.linked_findings,
-            "blobs_written": r.blobs_written,
-            "bytes_written": r.bytes_written,
-        }
+        return dataclasses.asdict(r)
 
     # -- work orders, webhooks (admins) -------------------------------------------------------
 

@@ -11,6 +11,7 @@ returns a result with ``.text()`` (what the command prints) and ``.to_json()``.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -84,13 +85,7 @@ class CatalogAddResult:
         return {
             "url": self.url,
             "folder": str(self.folder),
-            "inspection_id": r.inspection_id,
-            "site": r.site,
-            "added": r.added,
-            "new_findings": r.new_findings,
-            "linked_findings": r.linked_findings,
-            "blobs_written": r.blobs_written,
-            "bytes_written": r.bytes_written,
+            **dataclasses.asdict(r),
         }
 
 

@@ -197,6 +197,20 @@ def ramp_warp(
     return w, rate, acc
 
 
+def laps(route: ArrayLike, length_m: float) -> FloatArray:
+    """A closed route's waypoints (K, 3) (last == first) walked round and round until
+    ``length_m`` is covered: the waypoints of a longer loop that revisits the first lap."""
+    lap = np.asarray(route, dtype=np.float64)[:-1]
+    points = [lap[0]]
+    total, i = 0.0, 1
+    while total < length_m:
+        p = lap[i % len(lap)]
+        total += float(np.linalg.norm(p - points[-1]))
+        points.append(p)
+        i += 1
+    return np.asarray(points)
+
+
 def densify(polyline: ArrayLike, spacing_m: float) -> FloatArray:
     """Points along ``polyline`` (K, 3) at most ``spacing_m`` apart, every vertex kept."""
     p = np.asarray(polyline, dtype=np.float64)
