@@ -77,3 +77,23 @@ def test_the_commands(
     assert main(["catalog", "show", "F1", "--db", db_url]) == 0
     assert json.loads(capsys.readouterr().out)["status"] == "new"
     assert main(["catalog", "verify", "--db", db_url]) == 0
+
+
+def test_merge_and_split_from_the_command_line(
+    db_url: str, store: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = make_output(tmp_path, "a", [alarm(1, [0, 0, 0]), alarm(2, [5, 0, 0])])
+    assert main(["catalog", "add", str(out), "--db", db_url]) == 0
+    capsys.readouterr()
+    assert main(["catalog", "merge", "A1", "A2", "--user", "ana", "--db", db_url]) == 0
+    assert capsys.readouterr().out == "F2 merged into A1 by ana\n"
+    assert main(["catalog", "split", "A1", "F2", "--user", "ana", "--db", db_url, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == {
+        "op": "split",
+        "target_id": 3,
+        "findings": [2],
+        "user": "ana",
+    }
+    # a finding's ID where an asset's belongs: one line, exit 2
+    assert main(["catalog", "merge", "A1", "F2", "--user", "ana", "--db", db_url]) == 2
+    assert capsys.readouterr().err.strip() == "anomap: error: 'F2' is not an asset ID; give A4"

@@ -13,6 +13,7 @@ import typer
 from anomap.cli import align as align_cmd
 from anomap.cli import calibrate as calibrate_cmd
 from anomap.cli import catalog as catalog_cmd
+from anomap.cli import catalog_assets as catalog_assets_cmd
 from anomap.cli import catalog_query as catalog_query_cmd
 from anomap.cli import catalog_status as catalog_status_cmd
 from anomap.cli import change as change_cmd
@@ -67,6 +68,8 @@ catalog_cmd.app.command("list")(catalog_query_cmd.list_)
 catalog_cmd.app.command("show")(catalog_query_cmd.show)
 catalog_cmd.app.command("export")(catalog_query_cmd.export)
 catalog_cmd.app.command("status")(catalog_status_cmd.status)
+catalog_cmd.app.command("merge")(catalog_assets_cmd.merge)
+catalog_cmd.app.command("split")(catalog_assets_cmd.split)
 app.command("serve")(serve_cmd.serve)
 app.add_typer(user_cmd.app, name="user")
 

@@ -25,7 +25,7 @@ from anomap.catalog.ingest import (
     check_options,
     read_output,
 )
-from anomap.catalog.lifecycle import set_status
+from anomap.catalog.lifecycle import merge_assets, set_status, split_asset
 from anomap.catalog.migrate import head_revision
 from anomap.catalog.query import (
     export_csv,
@@ -283,6 +283,66 @@ def run_catalog_status(
             catalog, n, to, user=user, comment=comment, expected_version=expected_version
         )
     return CatalogStatusResult(f.id, str(entry.from_status), to, f.version, user)
+
+
+@dataclass(frozen=True, slots=True)
+class CatalogAssetResult:
+    """A merge or split of assets: the operation, the asset that holds the findings now, and
+    which findings moved."""
+
+    op: str
+    target_id: int
+    findings: tuple[int, ...]
+    user: str
+
+    def text(self) -> str:
+        moved = ", ".join(f"F{i}" for i in self.findings) or "no findings"
+        verb = "merged into" if self.op == "merge" else "split off as"
+        return f"{moved} {verb} A{self.target_id} by {self.user}\n"
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "op": self.op,
+            "target_id": self.target_id,
+            "findings": list(self.findings),
+            "user": self.user,
+        }
+
+
+def _ids(texts: list[str], want: str) -> list[int]:
+    """``A4``/``F12`` style IDs of one kind -> numbers; InputError names the first wrong one."""
+    out = []
+    for text in texts:
+        what, n = parse_id(text)
+        if what != want:
+            msg = f"{text!r} is not an {want} ID; give {'A4' if want == 'asset' else 'F12'}"
+            raise InputError(msg)
+        out.append(n)
+    return out
+
+
+def run_catalog_merge(
+    target: str, sources: list[str], *, user: str, comment: str = "", db: str | None = None
+) -> CatalogAssetResult:
+    """Assets ``sources`` become part of ``target`` (one place on the site the association
+    had split): their findings move to it, recorded with who and why."""
+    (target_id,) = _ids([target], "asset")
+    source_ids = _ids(sources, "asset")
+    with open_catalog(db, create=False) as catalog:
+        op = merge_assets(catalog, target_id, source_ids, user=user, comment=comment)
+    return CatalogAssetResult("merge", op.target_id, tuple(op.details["findings"]), user)
+
+
+def run_catalog_split(
+    source: str, findings: list[str], *, user: str, comment: str = "", db: str | None = None
+) -> CatalogAssetResult:
+    """Findings of asset ``source`` move onto a new asset (two places the association had
+    taken for one), recorded with who and why."""
+    (source_id,) = _ids([source], "asset")
+    finding_ids = _ids(findings, "finding")
+    with open_catalog(db, create=False) as catalog:
+        op = split_asset(catalog, source_id, finding_ids, user=user, comment=comment)
+    return CatalogAssetResult("split", op.target_id, tuple(finding_ids), user)
 
 
 def dumps(result: Any) -> str:
