@@ -176,6 +176,31 @@ def predict_motion(
     return out
 
 
+@dataclass(frozen=True, slots=True)
+class PlaneTarget:
+    """The local map with normals, for :func:`refine_point_to_plane`: Open3D's cloud (points
+    and unit normals, odom frame), the map's size and the sensor pose T_odom_lidar (4, 4) it
+    was built at (:meth:`LidarOdometry` reuses it for the next sweeps until the sensor has
+    moved on or the map has changed)."""
+
+    cloud: Any
+    size: int
+    T_odom_lidar: FloatArray
+
+
+def plane_target(
+    map_points: FloatArray, *, normals_radius_m: float, T_odom_lidar: FloatArray
+) -> PlaneTarget:
+    """``map_points: (M, 3)`` with normals fitted within ``normals_radius_m`` (at most 20
+    neighbours: Open3D's hybrid search)."""
+    import open3d as o3d
+
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(map_points)))
+    if map_points.shape[0] >= 20:
+        cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(normals_radius_m, 20))
+    return PlaneTarget(cloud, int(map_points.shape[0]), np.asarray(T_odom_lidar, dtype=np.float64))
+
+
 def refine_point_to_plane(
     source: FloatArray,
     map_points: FloatArray,
@@ -186,6 +211,7 @@ def refine_point_to_plane(
     normals_radius_m: float,
     max_iterations: int = 10,
     min_surface_share: float = 0.02,
+    target: PlaneTarget | None = None,
 ) -> FloatArray:
     """``T_guess`` (4, 4) refined by point-to-plane ICP (Open3D) of ``source: (N, 3)`` (sensor
     frame) against ``map_points: (M, 3)`` (odom frame), with a Tukey kernel of ``kernel_m``.
@@ -194,19 +220,21 @@ def refine_point_to_plane(
     (a ceiling, a floor) they pull a sweep towards the map's stored samples of the same ring
     lines, i.e. towards no motion along the plane. Point-to-plane residuals have none, so
     along a plane only the structures across it (piers, girders, walls) decide. Returns
-    ``T_guess`` when the map is too small to fit normals.
+    ``T_guess`` when the map is too small to fit normals. ``target``: the map with its normals
+    already fitted (:func:`plane_target`; ``map_points`` is then not read).
     """
     import open3d as o3d
 
+    if target is None:
+        target = plane_target(map_points, normals_radius_m=normals_radius_m, T_odom_lidar=T_guess)
+    map_points = np.asarray(target.cloud.points)
     if map_points.shape[0] < 20 or source.shape[0] < 20:
         return T_guess
     reg = o3d.pipelines.registration
-    target = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(map_points)))
-    target.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(normals_radius_m, 20))
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(source)))
     result = reg.registration_icp(
         cloud,
-        target,
+        target.cloud,
         max_distance_m,
         np.asarray(T_guess, dtype=np.float64),
         reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=kernel_m)),
@@ -217,7 +245,7 @@ def refine_point_to_plane(
         return T_guess
     # along a direction that (almost) no surface faces, point-to-plane sees nothing: keep the
     # guess's translation there (walls only: the height; a long tunnel: the axis)
-    normals = np.asarray(target.normals)
+    normals = np.asarray(target.cloud.normals)
     if normals.shape[0] != map_points.shape[0]:
         return out
     share = surface_share(
@@ -398,6 +426,7 @@ class LidarOdometry:
         self._R_level_odom = np.eye(3) if R_level_odom is None else R_level_odom
         self._T_base_lidar = T_base_lidar
         self.last_pose = np.eye(4)  # T_odom_lidar at the end of the last sweep
+        self._plane: PlaneTarget | None = None
         self.last_delta = np.eye(4)  # its motion over the last interval
         self._last_end_ns: int | None = None
         self._last_dt_s = 0.1
@@ -431,6 +460,33 @@ class LidarOdometry:
         )
         out: FloatArray = T_end @ invert_T(motion)
         return out
+
+    def _plane_target(self, T_odom_lidar: FloatArray) -> PlaneTarget:
+        """The local map with normals for the point-to-plane step. Fitting normals to the
+        whole local map is most of that step's cost, and between two sweeps the map changes
+        only at its edge, so the last target is reused until the sensor has moved 2 voxels or
+        turned 5 deg from where it was built, or the map's size changed by 10 % (then rebuilt).
+        A reused target lacks only the newest points at the map's edge: the source points
+        there find no correspondence and do not count."""
+        last = self._plane
+        if last is not None:
+            moved = float(np.linalg.norm(T_odom_lidar[:3, 3] - last.T_odom_lidar[:3, 3]))
+            turned = float(rotation_angle_deg(last.T_odom_lidar[:3, :3].T @ T_odom_lidar[:3, :3]))
+            size = self._local_map_size()
+            if (
+                moved <= 2.0 * self._voxel
+                and turned <= 5.0
+                and abs(size - last.size) <= 0.1 * last.size
+            ):
+                return last
+        points = np.asarray(self._local_map.point_cloud(), dtype=np.float64)
+        self._plane = plane_target(
+            points, normals_radius_m=2.0 * self._voxel, T_odom_lidar=T_odom_lidar
+        )
+        return self._plane
+
+    def _local_map_size(self) -> int:
+        return int(np.asarray(self._local_map.point_cloud()).shape[0])
 
     def register(
         self,
@@ -550,13 +606,15 @@ class LidarOdometry:
         )
         new_pose = np.asarray(new_pose, dtype=np.float64)
         if cfg.point_to_plane and np.isfinite(new_pose).all():
+            target = self._plane_target(new_pose)
             new_pose = refine_point_to_plane(
                 source,
-                self._local_map.point_cloud(),
+                target.cloud.points,
                 new_pose,
                 max_distance_m=3.0 * sigma,
                 kernel_m=sigma,
                 normals_radius_m=2.0 * self._voxel,
+                target=target,
             )
 
         # 7. a plausible motion (and the IMU's rotation), or the track is lost
