@@ -1,21 +1,22 @@
 """Benchmark: the catalog API under 50 concurrent clients (issue 18).
 
 Builds a catalog of ``--inspections`` (100) inspections x ``--findings`` (50) findings, each
-with a thumbnail, serves it with ``anomap serve`` (real uvicorn, loopback), and runs
-``--clients`` (50) concurrent clients (bounded asyncio loops with httpx, shared by ``--procs``
-(2) client processes: one Python process of httpx clients saturates a core), each making
+with a thumbnail, serves it with ``anomap serve --workers`` (2: one per core; real uvicorn on
+httptools + uvloop, loopback), and runs ``--clients`` (50) concurrent clients (one keep-alive
+connection each, a lean HTTP/1.1 client on raw asyncio streams in ``--procs`` (1) client
+process: httpx cost more CPU per request than the server, so it measured itself), each making
 ``--requests`` requests that alternate between listing a page of findings (with a filter) and
-fetching a thumbnail. Meanwhile ``--writers`` clients race status changes on the same findings
-(GET, then POST with If-Match): every 200 must be in the audit log once, every 409 nowhere (no
-lost update). SQLite always; PostgreSQL beside it when ``--pg URL`` is given (a fresh database
-on that server). Goal: p95 <= 100 ms, no error, no lost update.
+fetching a thumbnail. Meanwhile ``--writers`` clients (httpx) race status changes on the same
+findings (GET, then POST with If-Match): every 200 must be in the audit log once, every 409
+nowhere (no lost update). SQLite always; PostgreSQL beside it when ``--pg URL`` is given (a
+fresh database on that server). Goal: p95 <= 100 ms, no error, no lost update.
 
-    .venv/bin/python bench/bench_api.py [--pg postgresql+psycopg://USER@HOST/DB]
+    .venv/bin/python bench/bench_api.py [--pg postgresql+psycopg://USER@HOST/DB] [--workers 2]
 
 prints one JSON object: per database p50/p95/max latency (all, and listing / thumbnails
 apart), throughput, errors, lost updates, and the CPU time per request of the server and of
-the clients (the load-independent figures: on a shared 2-core machine the clients take more
-CPU than the server).
+the clients (the load-independent figures; the server's counts its worker processes), and
+ours beside the goal.
 """
 
 from __future__ import annotations
@@ -134,8 +135,46 @@ def _port() -> int:
         return int(s.getsockname()[1])
 
 
+class _Conn:
+    """A lean HTTP/1.1 keep-alive connection (raw asyncio streams): one GET at a time, the
+    status line, the headers and a Content-Length body; the load loop's client, so that the
+    measurement is of the server, not of the client (httpx costs more CPU per request than
+    the server does)."""
+
+    def __init__(self, host: str, port: int, token: str) -> None:
+        self.host, self.port = host, port
+        self.head = f"Host: {host}:{port}\r\nAuthorization: Bearer {token}\r\n"
+        self.reader: asyncio.StreamReader | None = None
+        self.writer: asyncio.StreamWriter | None = None
+
+    async def get(self, path: str) -> int:
+        if self.writer is None or self.reader is None:
+            self.reader, self.writer = await asyncio.open_connection(self.host, self.port)
+        self.writer.write(f"GET {path} HTTP/1.1\r\n{self.head}\r\n".encode())
+        lines = (await self.reader.readuntil(b"\r\n\r\n")).split(b"\r\n")
+        status = int(lines[0].split(b" ", 2)[1])
+        length, close = 0, False
+        for line in lines[1:]:
+            name, _, value = line.partition(b":")
+            name = name.strip().lower()
+            if name == b"content-length":
+                length = int(value)
+            elif name == b"connection" and value.strip().lower() == b"close":
+                close = True
+        if length:
+            await self.reader.readexactly(length)
+        if close:
+            await self.close()
+        return status
+
+    async def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.reader = self.writer = None
+
+
 async def _reader(
-    client: httpx.AsyncClient,
+    conn: _Conn,
     n: int,
     thumbs: list[str],
     out: list[tuple[str, float]],
@@ -151,11 +190,12 @@ async def _reader(
             kind = "thumbnail"
         t = time.perf_counter()
         try:
-            r = await client.get(url)
-            if r.status_code != 200:
-                errors.append(f"{url}: {r.status_code}")
-        except httpx.HTTPError as err:
+            status = await conn.get(url)
+            if status != 200:
+                errors.append(f"{url}: {status}")
+        except (OSError, asyncio.IncompleteReadError, ValueError) as err:
             errors.append(f"{url}: {type(err).__name__}")
+            await conn.close()
         out.append((kind, (time.perf_counter() - t) * 1000))
 
 
@@ -179,19 +219,19 @@ async def _writer(
 async def _readers(
     url: str, token: str, thumbs: list[str], clients: int, requests: int
 ) -> tuple[list[tuple[str, float]], list[str], float]:
-    limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
-    headers = {"Authorization": f"Bearer {token}"}
-    async with httpx.AsyncClient(
-        base_url=url, headers=headers, limits=limits, timeout=60
-    ) as client:
-        await asyncio.gather(*(_reader(client, 4, thumbs, [], []) for _ in range(clients)))
+    """``clients`` concurrent keep-alive connections (bounded: one each), warmed up first."""
+    host, _, port = url.removeprefix("http://").partition(":")
+    conns = [_Conn(host, int(port), token) for _ in range(clients)]
+    try:
+        await asyncio.gather(*(_reader(c, 4, thumbs, [], []) for c in conns))
         lat: list[tuple[str, float]] = []
         errors: list[str] = []
         t = time.perf_counter()
-        await asyncio.gather(
-            *(_reader(client, requests, thumbs, lat, errors) for _ in range(clients))
-        )
+        await asyncio.gather(*(_reader(c, requests, thumbs, lat, errors) for c in conns))
         return lat, errors, time.perf_counter() - t
+    finally:
+        for c in conns:
+            await c.close()
 
 
 def _reader_process(
@@ -240,6 +280,7 @@ def load(url: str, token: str, data: dict[str, Any], args: argparse.Namespace) -
         "error_examples": errors[:5],
         "p50_ms": round(statistics.median(lat), 1),
         "p95_ms": round(lat[int(0.95 * (len(lat) - 1))], 1),
+        "goal_p95_ms": GOAL_P95_MS,
         "max_ms": round(lat[-1], 1),
         **{
             f"{k}_p50_p95_ms": [
@@ -266,7 +307,7 @@ def run_db(db: str, args: argparse.Namespace, work: Path) -> dict[str, Any]:
     anomap = Path(sys.executable).with_name("anomap")
     log = (work / "server.log").open("wb")
     proc = subprocess.Popen(
-        [str(anomap), "serve", "--db", db, "--port", str(port)],
+        [str(anomap), "serve", "--db", db, "--port", str(port), "--workers", str(args.workers)],
         env=env,
         stdout=log,
         stderr=subprocess.STDOUT,
@@ -280,14 +321,20 @@ def run_db(db: str, args: argparse.Namespace, work: Path) -> dict[str, Any]:
             except httpx.HTTPError:
                 time.sleep(0.1)
         server = psutil.Process(proc.pid)
-        cpu0 = server.cpu_times()
+        for _ in range(100):  # the worker processes are up once each answers
+            if len(server.children()) >= (args.workers if args.workers > 1 else 0):
+                break
+            time.sleep(0.1)
+        procs = [server, *server.children(recursive=True)]
+        cpu0 = _cpu(procs)
         res = load(url, data["token"], data, args)
-        cpu1 = server.cpu_times()
+        cpu1 = _cpu(procs)
         served = res["requests"] + 2 * len(data["ids"][:20]) * args.writers + 4 * args.clients
-        server_cpu = (cpu1.user + cpu1.system) - (cpu0.user + cpu0.system)
+        server_cpu = cpu1 - cpu0
         # load-independent figures: CPU time per request of the server and of the clients
         res["server_cpu_ms_per_request"] = round(1000 * server_cpu / served, 2)
         res["client_cpu_ms_per_request"] = round(1000 * res.pop("client_cpu_s") / served, 2)
+        res["server_workers"] = args.workers
         res["load_average_1min"] = round(os.getloadavg()[0], 1)
     finally:
         proc.terminate()
@@ -317,6 +364,11 @@ def run_db(db: str, args: argparse.Namespace, work: Path) -> dict[str, Any]:
     return res
 
 
+def _cpu(procs: list[psutil.Process]) -> float:
+    """User + system CPU seconds of the server's processes (its workers too)."""
+    return sum(t.user + t.system for t in (p.cpu_times() for p in procs))
+
+
 def _pg_db(url: str) -> tuple[str, str, str]:
     import psycopg
     from sqlalchemy.engine import make_url
@@ -337,7 +389,8 @@ def main() -> None:
     p.add_argument("--clients", type=int, default=50)
     p.add_argument("--requests", type=int, default=40, help="per client")
     p.add_argument("--writers", type=int, default=4, help="clients racing status changes")
-    p.add_argument("--procs", type=int, default=2, help="client processes the readers share")
+    p.add_argument("--procs", type=int, default=1, help="client processes the readers share")
+    p.add_argument("--workers", type=int, default=2, help="server processes (anomap serve)")
     args = p.parse_args()
     out: dict[str, Any] = {
         "bench": "api",

@@ -171,3 +171,40 @@ def test_work_orders(world: World) -> None:
     rows = list(csv.DictReader(io.StringIO(r.text)))
     assert [row["work_order_id"] for row in rows] == [o["work_order_id"] for o in orders]
     assert rows[0]["location"].startswith("a x=")
+
+
+def test_small_blobs_sent_whole_have_the_streamed_headers(world: World) -> None:
+    """A thumbnail is read in one piece; a Range request streams it: same bytes, same headers
+    (type, ETag, caching, nosniff, sandbox)."""
+    alarm = _findings(world, "vic", kind="alarm")["findings"][0]
+    detail = world.client.get(f"/api/findings/{alarm['id']}", headers=world.auth("vic")).json()
+    sha = detail["observations"][-1]["thumbnails"][0]["sha256"]
+    whole = world.client.get(f"/api/blobs/{sha}", headers=world.auth("vic"))
+    ranged = world.client.get(
+        f"/api/blobs/{sha}", headers={**world.auth("vic"), "Range": "bytes=0-"}
+    )
+    assert ranged.status_code in (200, 206) and ranged.content == whole.content
+    for name in (
+        "content-type",
+        "etag",
+        "cache-control",
+        "x-content-type-options",
+        "content-security-policy",
+        "content-length",
+        "last-modified",
+    ):
+        assert whole.headers[name] == ranged.headers[name], name
+    assert whole.headers["etag"] == f'"{sha}"'
+    assert world.client.get(f"/api/blobs/{sha}").status_code == 401
+
+
+def test_finding_page_matches_the_finding(world: World) -> None:
+    """The list's plain rows are the same JSON as one finding's own fields."""
+    page = _findings(world, "ana")
+    assert page["total"] == len(page["findings"]) > 0
+    for row in page["findings"]:
+        one = world.client.get(f"/api/findings/{row['id']}", headers=world.auth("ana")).json()
+        assert {k: one[k] for k in row} == row
+    past = _findings(world, "ana", offset=len(page["findings"]) + 5)
+    assert past["total"] == page["total"] and past["findings"] == []
+    assert _findings(world, "ana", bbox="100,100,100,101,101,101")["total"] == 0

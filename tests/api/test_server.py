@@ -1,5 +1,6 @@
 """A real server (``anomap serve`` in a subprocess on a loopback port): killed mid-upload, the
-catalog is as before; started again, the same upload lands."""
+catalog is as before; started again, the same upload lands. With ``--workers 2`` every
+process serves the same catalog, auth and ETag checks included."""
 
 from __future__ import annotations
 
@@ -21,6 +22,8 @@ from tests.catalog.helpers import alarm, make_output
 
 from anomap.catalog.db import open_catalog
 from anomap.catalog.models import Blob, Inspection
+from anomap.errors import InputError
+from anomap.jobs.serve import check_serve
 
 ANOMAP = Path(sys.executable).with_name("anomap")
 
@@ -32,13 +35,14 @@ def free_port() -> int:
 
 
 class Server:
-    def __init__(self, db: str, store: Path, log: Path) -> None:
+    def __init__(self, db: str, store: Path, log: Path, workers: int = 1) -> None:
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         env = {**os.environ, "ANOMAP_STORE": str(store)}
         self.log = log.open("ab")
         self.proc = subprocess.Popen(
-            [str(ANOMAP), "serve", "--db", db, "--port", str(self.port)],
+            [str(ANOMAP), "serve", "--db", db, "--port", str(self.port)]
+            + (["--workers", str(workers)] if workers > 1 else []),
             env=env,
             stdout=self.log,
             stderr=subprocess.STDOUT,
@@ -128,3 +132,42 @@ def test_killed_mid_upload_leaves_the_catalog_as_before(
         server.stop()
     n, _, _ = _state(db, store)
     assert n == before[0] + 1
+
+
+def test_two_workers_serve_one_catalog(
+    served: tuple[str, Path, dict[str, str]], tmp_path: Path
+) -> None:
+    db, store, tokens = served
+    server = Server(db, store, tmp_path / "server.log", workers=2)
+    try:
+        with httpx.Client(base_url=server.url, timeout=30) as client:
+            auth = {"Authorization": f"Bearer {tokens['ivo']}"}
+            assert client.get("/api/findings").status_code == 401
+            for _ in range(10):  # new connections: both workers answer
+                with httpx.Client(base_url=server.url, timeout=30) as fresh:
+                    assert fresh.get("/api/me", headers=auth).json()["name"] == "ivo"
+            fid = client.get("/api/findings", headers=auth).json()["findings"][0]["id"]
+            etag = client.get(f"/api/findings/{fid}", headers=auth).headers["ETag"]
+            body = {"status": "acknowledged"}
+            first = client.post(
+                f"/api/findings/{fid}/status", json=body, headers={**auth, "If-Match": etag}
+            )
+            again = client.post(
+                f"/api/findings/{fid}/status", json=body, headers={**auth, "If-Match": etag}
+            )
+            assert (first.status_code, again.status_code) == (200, 409)
+            # a session cookie made by one worker is good in every worker
+            login = client.post("/api/login", json={"name": "vic", "password": "vic-secret-1"})
+            assert login.status_code == 200
+            cookies = dict(login.cookies)
+            for _ in range(10):
+                with httpx.Client(base_url=server.url, timeout=30, cookies=cookies) as fresh:
+                    assert fresh.get("/api/me").json()["name"] == "vic"
+    finally:
+        server.stop()
+
+
+@pytest.mark.parametrize("workers", [0, 65])
+def test_workers_out_of_range(workers: int) -> None:
+    with pytest.raises(InputError, match="--workers"):
+        check_serve("127.0.0.1", 8000, workers)

@@ -13,12 +13,15 @@ status changes are optimistic: GET gives ``ETag: "VERSION"``, the change needs
 import dataclasses
 import datetime as dt
 import mimetypes
+import os
 import tempfile
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from email.utils import formatdate
 from pathlib import Path as FilePath
 from typing import Annotated, Any, Literal
 
+import anyio.to_thread
 from fastapi import Depends, FastAPI, Header, HTTPException, Path, Query, Request, Response
 from fastapi.responses import FileResponse, JSONResponse, PlainTextResponse
 from sqlalchemy import select
@@ -34,6 +37,7 @@ from anomap.api.auth import (
     Sessions,
     TokenCache,
     authenticate,
+    cached_user,
 )
 from anomap.api.schemas import (
     AddOut,
@@ -74,7 +78,13 @@ from anomap.catalog.search import (
 from anomap.catalog.users import Principal, by_password
 from anomap.catalog.webhooks import add_webhook, deliveries, retry
 from anomap.errors import ConflictError, InputError, TransitionError
+from anomap.jobs.serve import SERVE_DB_ENV, SERVE_KEY_ENV
 
+#: Blobs up to this size are read and sent in one piece (a thumbnail: no file-streaming
+#: threads); larger ones, and Range requests, are streamed (FileResponse).
+SMALL_BLOB = 256 * 1024
+#: The routes' threads when the engine's pool does not say how many connections it keeps.
+DEFAULT_THREADS = 8
 #: A row id (the databases' integer columns are 32-bit).
 MAX_ID = 2**31 - 1
 Id = Annotated[int, Path(ge=1, le=MAX_ID)]
@@ -128,19 +138,26 @@ def create_app(
     login_limit: RateLimit | None = None,
     max_upload_bytes: int = MAX_BYTES,
     token_cache_s: float = 5.0,
+    threads: int | None = None,
 ) -> FastAPI:
     """The API over the catalog at ``db_url`` (db.py's resolve_url) with its store folder
     ``store`` (default beside the database). ``webhooks``: run the delivery worker while the
     app runs (``anomap serve`` does); ``token_cache_s``: how long a token's user and roles
-    are remembered (auth.py's TokenCache)."""
+    are remembered (auth.py's TokenCache); ``threads``: how many requests touch the database
+    at once (the routes' thread pool; default: the connections the engine's pool keeps, so
+    that no request opens and closes a connection of its own)."""
     catalog = open_catalog(db_url, store_dir=store)
     sessions = Sessions(session_key) if session_key else Sessions()
     limiter = login_limit or RateLimit()
     token_cache = TokenCache(token_cache_s)
     worker = Worker(catalog, poll_s=webhook_poll_s, base_s=webhook_backoff_s) if webhooks else None
 
+    pool_size = getattr(catalog.engine.pool, "size", None)
+    n_threads = threads or (pool_size() if callable(pool_size) else 0) or DEFAULT_THREADS
+
     @asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
+        anyio.to_thread.current_default_thread_limiter().total_tokens = n_threads
         if worker is not None:
             worker.start()
         try:
@@ -170,8 +187,12 @@ def create_app(
     def _input(_r: Request, err: InputError) -> JSONResponse:
         return _problem(400, str(err))
 
-    def user(request: Request) -> Principal:
-        return authenticate(request, catalog, sessions, token_cache)
+    async def user(request: Request) -> Principal:
+        # a remembered token on the event loop; anything else (a database lookup) in a thread
+        cached = cached_user(request, token_cache)
+        if cached is not None:
+            return cached
+        return await run_in_threadpool(authenticate, request, catalog, sessions, token_cache)
 
     User = Annotated[Principal, Depends(user)]
 
@@ -302,7 +323,7 @@ def create_app(
         ] = None,
         limit: Annotated[int, Query(ge=1, le=1000)] = 100,
         offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
-    ) -> dict[str, Any]:
+    ) -> Any:
         """Findings of your sites, filtered, by id, a page at a time."""
         box = _bbox(bbox)
         allowed = who.sites()
@@ -318,7 +339,9 @@ def create_app(
         )
         with catalog.sessions() as session:
             total, rows = find_findings(session, allowed, flt, limit=limit, offset=offset)
-        return {"total": total, "limit": limit, "offset": offset, "findings": rows}
+        # the rows are FindingOut's shape already (tests/api/test_schema.py checks them):
+        # sent as they are, not validated again by the response model
+        return JSONResponse({"total": total, "limit": limit, "offset": offset, "findings": rows})
 
     @app.get("/api/findings/{finding_id}", response_model=FindingDetail, responses=AUTH)
     def finding(finding_id: Id, who: User, response: Response) -> dict[str, Any]:
@@ -350,20 +373,20 @@ def create_app(
         response_class=FileResponse,
         responses={200: {"content": {"application/octet-stream": {}}}, **AUTH},
     )
-    def blob(sha256: str, who: User) -> FileResponse:
+    def blob(request: Request, sha256: str, who: User) -> Response:
         """A file of an inspection of your sites (thumbnails, map, report) by its sha256."""
         if len(sha256) != 64 or any(c not in "0123456789abcdef" for c in sha256):
             raise HTTPException(404, "no such blob")
         with catalog.sessions() as session:
             name = blob_path(session, sha256, who.sites())
-        return send_blob(sha256, name)
+        return send_blob(sha256, name, ranged="range" in request.headers)
 
     @app.get(
         "/api/inspections/{inspection_id}/files/{path:path}",
         response_class=FileResponse,
         responses={200: {"content": {"application/octet-stream": {}}}, **AUTH},
     )
-    def inspection_file(inspection_id: Id, path: str, who: User) -> FileResponse:
+    def inspection_file(request: Request, inspection_id: Id, path: str, who: User) -> Response:
         """A file of an inspection by its path in the output folder (map.ply, report.html,
         thumbnails/finding_3.png)."""
         with catalog.sessions() as session:
@@ -373,9 +396,9 @@ def create_app(
             sha = i.outputs.get(path)
         if not isinstance(sha, str):
             raise HTTPException(404, f"inspection {inspection_id} has no file {path[:200]!r}")
-        return send_blob(sha, path)
+        return send_blob(sha, path, ranged="range" in request.headers)
 
-    def send_blob(sha256: str, name: str | None) -> FileResponse:
+    def send_blob(sha256: str, name: str | None, *, ranged: bool = False) -> Response:
         path = catalog.store.path(sha256)
         if name is None or not path.is_file():
             raise HTTPException(404, "no such blob")
@@ -386,6 +409,15 @@ def create_app(
             "X-Content-Type-Options": "nosniff",
             "Content-Security-Policy": "sandbox",
         }
+        if not ranged:
+            # a small file (a thumbnail) in one read, here in the route's thread
+            with path.open("rb") as fh:
+                stat = os.fstat(fh.fileno())
+                data = fh.read(SMALL_BLOB + 1) if stat.st_size <= SMALL_BLOB else None
+            if data is not None and len(data) <= SMALL_BLOB:
+                headers["Last-Modified"] = formatdate(stat.st_mtime, usegmt=True)
+                headers["Accept-Ranges"] = "bytes"
+                return Response(data, media_type=kind, headers=headers)
         return FileResponse(path, media_type=kind, headers=headers)
 
     # -- write --------------------------------------------------------------------------------
@@ -601,3 +633,15 @@ def create_app(
         return delivery_json(retry(catalog, delivery_id))
 
     return app
+
+
+def app_from_env() -> FastAPI:
+    """``anomap serve --workers N``'s app factory (uvicorn imports it in each worker): the
+    catalog at ``$ANOMAP_SERVE_DB`` (else the default), with the webhook worker, signing
+    session cookies with ``$ANOMAP_SERVE_SESSION_KEY`` (hex; else a key of its own)."""
+    key = os.environ.get(SERVE_KEY_ENV)
+    return create_app(
+        os.environ.get(SERVE_DB_ENV) or None,
+        webhooks=True,
+        session_key=bytes.fromhex(key) if key else None,
+    )

@@ -133,6 +133,17 @@ def unauthorized() -> HTTPException:
     )
 
 
+def cached_user(request: Request, tokens: TokenCache) -> Principal | None:
+    """The request's user when it sends a well-formed bearer token the cache remembers (no
+    database, no thread: the fast path of :func:`authenticate`), else None."""
+    header = request.headers.get("authorization", "")
+    scheme, _, token = header.partition(" ")
+    token = token.strip()
+    if scheme.lower() != "bearer" or not token:
+        return None
+    return tokens.get(token_hash(token))
+
+
 def authenticate(
     request: Request, catalog: Catalog, sessions: Sessions, tokens: TokenCache | None = None
 ) -> Principal:

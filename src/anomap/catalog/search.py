@@ -16,7 +16,7 @@ from sqlalchemy import exists, func, select
 from sqlalchemy.orm import Session
 
 from anomap.catalog.models import Asset, Finding, Inspection, InspectionFile, Observation, Site
-from anomap.catalog.query import _iso, check_filters, finding_json
+from anomap.catalog.query import _iso, check_filters
 
 #: Work-order priority from a finding's level (1 most urgent) and the days until it is due.
 PRIORITY = {"alarm": 1, "warning": 2}
@@ -61,17 +61,18 @@ def find_findings(
     limit: int = 100,
     offset: int = 0,
 ) -> tuple[int, list[dict[str, Any]]]:
-    """(how many match, one page of them as :func:`query.finding_json`), by id."""
+    """(how many match, one page of them as :func:`query.finding_json`), by id. The page is
+    read as plain rows of the columns it shows (no ORM objects: the API's busiest query)."""
     check_filters(flt.status, flt.kind)
-    q = select(Finding, Site.name).join(Site, Site.id == Finding.site_id)
+    conds: list[Any] = []
     if allowed is not None:
-        q = q.where(Finding.site_id.in_(allowed))
+        conds.append(Finding.site_id.in_(allowed))
     if flt.site_ids is not None:
-        q = q.where(Finding.site_id.in_(flt.site_ids))
+        conds.append(Finding.site_id.in_(flt.site_ids))
     if flt.status is not None:
-        q = q.where(Finding.status == flt.status)
+        conds.append(Finding.status == flt.status)
     if flt.kind is not None:
-        q = q.where(Finding.kind == flt.kind)
+        conds.append(Finding.kind == flt.kind)
     if flt.since is not None or flt.until is not None:
         seen = (
             select(Observation.id)
@@ -82,13 +83,57 @@ def find_findings(
             seen = seen.where(Inspection.date >= flt.since)
         if flt.until is not None:
             seen = seen.where(Inspection.date < flt.until)
-        q = q.where(exists(seen))
+        conds.append(exists(seen))
     if flt.bbox is not None:
         x0, y0, z0, x1, y1, z1 = flt.bbox
-        q = q.where(Finding.x.between(x0, x1), Finding.y.between(y0, y1), Finding.z.between(z0, z1))
-    total = session.scalar(select(func.count()).select_from(q.subquery())) or 0
-    rows = session.execute(q.order_by(Finding.id).limit(limit).offset(offset))
-    return int(total), [finding_json(f, name) for f, name in rows]
+        conds += [Finding.x.between(x0, x1), Finding.y.between(y0, y1), Finding.z.between(z0, z1)]
+    page = select(*_PAGE_COLUMNS, Site.name).join(Site, Site.id == Finding.site_id)
+    if session.get_bind().dialect.name == "postgresql":
+        # one round trip: the count of all matches beside each row of the page (a window
+        # count); a page past the end has no row to carry it, so then the count alone.
+        # SQLite computes such a window over every match first (3x slower): two queries there
+        windowed = page.add_columns(func.count().over()).where(*conds)
+        found = session.execute(windowed.order_by(Finding.id).limit(limit).offset(offset)).all()
+        if found or offset == 0:
+            return int(found[0][14]) if found else 0, [_page_json(r) for r in found]
+    total = session.scalar(select(func.count(Finding.id)).where(*conds)) or 0
+    rows = session.execute(page.where(*conds).order_by(Finding.id).limit(limit).offset(offset))
+    return int(total), [_page_json(r) for r in rows]
+
+
+_PAGE_COLUMNS = (
+    Finding.id,
+    Finding.asset_id,
+    Finding.kind,
+    Finding.label,
+    Finding.level,
+    Finding.status,
+    Finding.version,
+    Finding.x,
+    Finding.y,
+    Finding.z,
+    Finding.first_inspection_id,
+    Finding.last_inspection_id,
+    Finding.updated_utc,
+)
+
+
+def _page_json(r: Any) -> dict[str, Any]:
+    """A row of ``_PAGE_COLUMNS`` + the site's name as :func:`query.finding_json`."""
+    return {
+        "id": r[0],
+        "site": r[13],
+        "asset_id": r[1],
+        "kind": r[2],
+        "label": r[3],
+        "level": r[4],
+        "status": r[5],
+        "version": r[6],
+        "center": [r[7], r[8], r[9]],
+        "first_inspection_id": r[10],
+        "last_inspection_id": r[11],
+        "updated_utc": _iso(r[12]),
+    }
 
 
 def asset_history(session: Session, asset_id: int) -> list[dict[str, Any]]:
