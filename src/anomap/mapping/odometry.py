@@ -464,8 +464,8 @@ class LidarOdometry:
     def _plane_target(self, T_odom_lidar: FloatArray) -> PlaneTarget:
         """The local map with normals for the point-to-plane step. Fitting normals to the
         whole local map is most of that step's cost, and between two sweeps the map changes
-        only at its edge, so the last target is reused until the sensor has moved 2 voxels or
-        turned 5 deg from where it was built, or the map's size changed by 10 % (then rebuilt).
+        only at its edge, so the last target is reused until the sensor has moved a voxel or
+        turned 2 deg from where it was built, or the map's size changed by 5 % (then rebuilt).
         A reused target lacks only the newest points at the map's edge: the source points
         there find no correspondence and do not count."""
         last = self._plane
@@ -474,9 +474,9 @@ class LidarOdometry:
             turned = float(rotation_angle_deg(last.T_odom_lidar[:3, :3].T @ T_odom_lidar[:3, :3]))
             size = self._local_map_size()
             if (
-                moved <= 2.0 * self._voxel
-                and turned <= 5.0
-                and abs(size - last.size) <= 0.1 * last.size
+                moved <= 1.0 * self._voxel
+                and turned <= 2.0
+                and abs(size - last.size) <= 0.05 * last.size
             ):
                 return last
         points = np.asarray(self._local_map.point_cloud(), dtype=np.float64)
