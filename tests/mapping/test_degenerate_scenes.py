@@ -17,6 +17,7 @@ from anomap.mapping.config import LidarOdometryConfig, MapJobConfig
 from anomap.mapping.odometry import (
     NON_REPETITIVE_ACCUMULATE_S,
     merge_sweeps,
+    plane_target,
     refine_point_to_plane,
     resolve_lidar_config,
     surface_share,
@@ -140,11 +141,10 @@ def test_point_to_plane_does_not_pull_along_a_plane_towards_its_samples() -> Non
     guess[0, 3] = 0.2
     T = refine_point_to_plane(
         source,
-        world,
+        plane_target(world, normals_radius_m=0.3, T_odom_lidar=guess),
         guess,
         max_distance_m=0.5,
         kernel_m=0.2,
-        normals_radius_m=0.3,
         max_iterations=30,
     )
     assert abs(T[0, 3] - 0.3) < 0.01

@@ -203,30 +203,26 @@ def plane_target(
 
 def refine_point_to_plane(
     source: FloatArray,
-    map_points: FloatArray,
+    target: PlaneTarget,
     T_guess: FloatArray,
     *,
     max_distance_m: float,
     kernel_m: float,
-    normals_radius_m: float,
     max_iterations: int = 10,
     min_surface_share: float = 0.02,
-    target: PlaneTarget | None = None,
 ) -> FloatArray:
     """``T_guess`` (4, 4) refined by point-to-plane ICP (Open3D) of ``source: (N, 3)`` (sensor
-    frame) against ``map_points: (M, 3)`` (odom frame), with a Tukey kernel of ``kernel_m``.
+    frame) against ``target`` (the map with normals, odom frame; :func:`plane_target`), with a
+    Tukey kernel of ``kernel_m``.
 
     KISS-ICP's point-to-point residuals have components *along* a surface: on a large plane
     (a ceiling, a floor) they pull a sweep towards the map's stored samples of the same ring
     lines, i.e. towards no motion along the plane. Point-to-plane residuals have none, so
     along a plane only the structures across it (piers, girders, walls) decide. Returns
-    ``T_guess`` when the map is too small to fit normals. ``target``: the map with its normals
-    already fitted (:func:`plane_target`; ``map_points`` is then not read).
+    ``T_guess`` when the map is too small to fit normals.
     """
     import open3d as o3d
 
-    if target is None:
-        target = plane_target(map_points, normals_radius_m=normals_radius_m, T_odom_lidar=T_guess)
     map_points = np.asarray(target.cloud.points)
     if map_points.shape[0] < 20 or source.shape[0] < 20:
         return T_guess
@@ -468,25 +464,21 @@ class LidarOdometry:
         turned 2 deg from where it was built, or the map's size changed by 5 % (then rebuilt).
         A reused target lacks only the newest points at the map's edge: the source points
         there find no correspondence and do not count."""
+        points = np.asarray(self._local_map.point_cloud(), dtype=np.float64)
         last = self._plane
         if last is not None:
             moved = float(np.linalg.norm(T_odom_lidar[:3, 3] - last.T_odom_lidar[:3, 3]))
             turned = float(rotation_angle_deg(last.T_odom_lidar[:3, :3].T @ T_odom_lidar[:3, :3]))
-            size = self._local_map_size()
             if (
                 moved <= 1.0 * self._voxel
                 and turned <= 2.0
-                and abs(size - last.size) <= 0.05 * last.size
+                and abs(points.shape[0] - last.size) <= 0.05 * last.size
             ):
                 return last
-        points = np.asarray(self._local_map.point_cloud(), dtype=np.float64)
         self._plane = plane_target(
             points, normals_radius_m=2.0 * self._voxel, T_odom_lidar=T_odom_lidar
         )
         return self._plane
-
-    def _local_map_size(self) -> int:
-        return int(np.asarray(self._local_map.point_cloud()).shape[0])
 
     def register(
         self,
@@ -606,15 +598,12 @@ class LidarOdometry:
         )
         new_pose = np.asarray(new_pose, dtype=np.float64)
         if cfg.point_to_plane and np.isfinite(new_pose).all():
-            target = self._plane_target(new_pose)
             new_pose = refine_point_to_plane(
                 source,
-                target.cloud.points,
+                self._plane_target(new_pose),
                 new_pose,
                 max_distance_m=3.0 * sigma,
                 kernel_m=sigma,
-                normals_radius_m=2.0 * self._voxel,
-                target=target,
             )
 
         # 7. a plausible motion (and the IMU's rotation), or the track is lost
