@@ -43,25 +43,15 @@ def beside(fn: Callable[..., _T], /, *args: Any, parallel: bool = True) -> Calla
     """Start ``fn(*args)`` in a worker process (``parallel`` and more than one core), or defer
     it to the call of the returned function (serial). ``fn`` and ``args`` must pickle: a
     module-level function of plain data. The returned function gives ``fn``'s result, or raises
-    its exception, exactly once."""
-    if not parallel or free_cores() < 2:
-        return lambda: fn(*args)
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
-    future = pool.submit(_with_warnings, fn, *args)
+    its exception, exactly once. A :class:`Worker` for one call."""
+    worker = Worker(parallel=parallel)
+    later = worker.submit(fn, *args)
 
     def result() -> _T:
         try:
-            value, caught = future.result()
-        except BaseException as err:
-            _reemit(getattr(err, _WARNINGS_ATTR, []))
-            raise
+            return later()
         finally:
-            pool.shutdown(wait=True, cancel_futures=True)
-        _reemit(caught)
-        return value
+            worker.close()
 
     return result
 
