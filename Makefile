@@ -17,13 +17,15 @@ LOCK    := requirements.lock
 LOCK_PY       := 3.11
 LOCK_PLATFORM := x86_64-manylinux_2_36
 TOOLS   := build/lock-tools
+# where the CPU build of torch is found (lock-constraints.txt): this disk, else PyTorch's CPU index
+TORCH_LINKS ?= $(if $(wildcard /opt/wheels/torch-*),--find-links /opt/wheels,--extra-index-url https://download.pytorch.org/whl/cpu --index-strategy unsafe-best-match)
 PYTEST_WORKERS ?= auto
 
 .PHONY: setup demo test lint typecheck unit bench clean lock test-latest versions
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml requirements-build.in $(filter-out none,$(LOCK)) scripts/install-system-deps.sh scripts/setup-venv.sh scripts/lock_inputs.py
+$(STAMP): pyproject.toml requirements-build.in lock-constraints.txt $(filter-out none,$(LOCK)) scripts/install-system-deps.sh scripts/setup-venv.sh scripts/lock_inputs.py
 	@test "$(LOCK)" = none || $(PYTHON) scripts/lock_inputs.py --check
 	bash scripts/install-system-deps.sh
 	PYTHON="$(PYTHON)" LOCK_PY="$(LOCK_PY)" bash scripts/setup-venv.sh "$(VENV)" "$(LOCK)"
@@ -53,9 +55,10 @@ versions: setup
 lock:
 	@test -n "$(PYTHON)" || { echo "anomap needs Python >= 3.11 on PATH" >&2; exit 1; }
 	test -x $(TOOLS)/bin/uv || { $(PYTHON) -m venv $(TOOLS) && $(TOOLS)/bin/python -m pip install -q uv; }
-	$(TOOLS)/bin/uv pip compile pyproject.toml requirements-build.in --extra dev --generate-hashes \
-	  --python-version $(LOCK_PY) --python-platform $(LOCK_PLATFORM) \
-	  --index-url https://pypi.org/simple --no-header --quiet -o $(LOCK).partial
+	$(TOOLS)/bin/uv pip compile pyproject.toml requirements-build.in --extra dev --extra train \
+	  --generate-hashes --python-version $(LOCK_PY) --python-platform $(LOCK_PLATFORM) \
+	  --index-url https://pypi.org/simple $(TORCH_LINKS) -c lock-constraints.txt \
+	  --no-header --quiet -o $(LOCK).partial
 	{ echo "# Every runtime and dev dependency of anomap, with hashes. Made by 'make lock'; do not edit."; \
 	  echo "# Resolved for CPython $(LOCK_PY) on $(LOCK_PLATFORM) from pyproject.toml and requirements-build.in."; \
 	  echo "# inputs sha256: $$($(PYTHON) scripts/lock_inputs.py)"; \

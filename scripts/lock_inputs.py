@@ -1,5 +1,6 @@
 """The digest of what requirements.lock is resolved from: pyproject.toml's Python range,
-dependencies, optional dependencies and build requirements, and requirements-build.in.
+dependencies, optional dependencies and build requirements, requirements-build.in and
+lock-constraints.txt.
 
 `make lock` writes it into the lock's header; `make setup` and tests/test_lock.py refuse a lock
 whose digest differs (a dependency changed and the lock was not refreshed). Settings of tools
@@ -25,6 +26,7 @@ PREFIX = "# inputs sha256: "
 def inputs_digest(root: Path = ROOT) -> str:
     project = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))
     build_in = (root / "requirements-build.in").read_text(encoding="utf-8").splitlines()
+    pins = (root / "lock-constraints.txt").read_text(encoding="utf-8").splitlines()
     inputs = {
         "requires-python": project["project"].get("requires-python"),
         "dependencies": project["project"].get("dependencies", []),
@@ -32,6 +34,9 @@ def inputs_digest(root: Path = ROOT) -> str:
         "build-system": project.get("build-system", {}).get("requires", []),
         "requirements-build.in": [
             line.split("#")[0].strip() for line in build_in if line.split("#")[0].strip()
+        ],
+        "lock-constraints.txt": [
+            line.split("#")[0].strip() for line in pins if line.split("#")[0].strip()
         ],
     }
     text = json.dumps(inputs, sort_keys=True, separators=(",", ":"))

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Make the virtual environment VENV and install anomap into it (editable, with its dev extras).
+# Make the virtual environment VENV and install anomap into it (editable, with its dev and train
+# extras).
 #   setup-venv.sh VENV LOCK    exact versions and hashes from LOCK (what `make setup` does)
 #   setup-venv.sh VENV none    the newest versions pyproject.toml admits (`make test-latest`)
 # A half-made environment is removed first, so an interrupted setup is simply rerun.
@@ -26,10 +27,16 @@ pip=("$venv/bin/python" -m pip --disable-pip-version-check)
 quiet() { "$@" 2> >(grep -v "^WARNING: Location 'file:" >&2); }
 if [ "$lock" = none ]; then
   quiet "${pip[@]}" install -q --upgrade pip
-  quiet "${pip[@]}" install -q --upgrade --upgrade-strategy eager -e ".[dev]"
+  quiet "${pip[@]}" install -q --upgrade --upgrade-strategy eager -e ".[dev,train]"
 else
+  # torch's CPU build (lock-constraints.txt) is not on PyPI: this disk's copy, else PyTorch's index
+  if compgen -G "/opt/wheels/torch-*+cpu-*.whl" >/dev/null; then
+    torch_src=(--find-links /opt/wheels)
+  else
+    torch_src=(--extra-index-url https://download.pytorch.org/whl/cpu)
+  fi
   # --require-hashes: every file pip fetches must be the one the lock names
-  quiet "${pip[@]}" install -q --require-hashes --no-deps -r "$lock"
+  quiet "${pip[@]}" install -q --require-hashes --no-deps "${torch_src[@]}" -r "$lock"
   quiet "${pip[@]}" install -q --no-deps --no-build-isolation -e .
   "${pip[@]}" check
 fi

@@ -144,9 +144,11 @@ def test_invariant_to_rigid_motion() -> None:
     b = quantify_defects(moved, m.class_id, class_names=NAMES)
     assert [x.class_name for x in a] == [x.class_name for x in b] == ["patch", "crack"]
     for x, y in zip(a, b, strict=True):
+        # the density is counted at raster cells, which turn with the plane's basis: on a
+        # crack's thin band (a handful of cells across) that moves its density by up to ~1 %
+        rel = 1e-2 if x.class_name == "crack" else 5e-3
         for key in ("area_m2", "convex_area_m2", "box_width_m", "box_length_m", "max_extent_m"):
-            # the density is counted at raster cells, which turn with the plane's basis
-            assert getattr(y, key) == pytest.approx(getattr(x, key), rel=5e-3), key
+            assert getattr(y, key) == pytest.approx(getattr(x, key), rel=rel), key
         assert y.max_extent_m == pytest.approx(x.max_extent_m, rel=1e-9)
         np.testing.assert_allclose(np.asarray(x.center) @ R.T + t, y.center, atol=1e-9)
         assert x.point_indices == y.point_indices

@@ -30,6 +30,7 @@ from anomap.cli import rig as rig_cmd
 from anomap.cli import serve as serve_cmd
 from anomap.cli import sim as sim_cmd
 from anomap.cli import thermal as thermal_cmd
+from anomap.cli import train as train_cmd
 from anomap.cli import user as user_cmd
 from anomap.cli.common import STATE, print_error, print_warning
 from anomap.cli.signals import (
@@ -72,6 +73,7 @@ catalog_cmd.app.command("merge")(catalog_assets_cmd.merge)
 catalog_cmd.app.command("split")(catalog_assets_cmd.split)
 app.command("serve")(serve_cmd.serve)
 app.add_typer(user_cmd.app, name="user")
+app.add_typer(train_cmd.app, name="train")
 
 
 def _version(value: bool) -> None:

@@ -63,6 +63,9 @@ class CrackComponent:
     """Pixels of the component in the mask."""
     bbox: tuple[int, int, int, int]
     """(row_min, col_min, row_max + 1, col_max + 1)."""
+    score: float = 1.0
+    """Confidence in [0, 1]: the mean crack probability over its pixels where a learned model
+    found it (detect/learned), 1 for the classical detector (which has no probability)."""
 
 
 @dataclass(frozen=True)
@@ -270,9 +273,10 @@ def trim_to_core(mask: np.ndarray, flat: np.ndarray) -> np.ndarray:
 
 
 def measure_cracks(
-    mask: np.ndarray, *, flat: np.ndarray | None = None
+    mask: np.ndarray, *, flat: np.ndarray | None = None, probability: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, tuple[CrackComponent, ...]]:
     """Skeleton (H, W) bool, labels (H, W) int32 and one :class:`CrackComponent` per crack.
+    ``probability`` (H, W): each crack's score is its mean over the crack's pixels.
 
     Widths: from the distance transform of the mask (``2 d - 1`` at the skeleton), or, when the
     flattened image ``flat`` (H, W) is given, of the half-depth core of each crack
@@ -311,6 +315,7 @@ def measure_cracks(
                 max_width_px=float(widths[sl][own].max()),
                 area_px=int(own.sum()),
                 bbox=(sl[0].start, sl[1].start, sl[0].stop, sl[1].stop),
+                score=1.0 if probability is None else float(probability[sl][own].mean()),
             )
         )
     return skeleton, labels, tuple(comps)

@@ -35,6 +35,7 @@ from anomap.core.records import ImageRecord
 from anomap.core.segmentation import BACKGROUND, IntImage, MaskWindow, SegmentationResult
 from anomap.detect import thermal
 from anomap.detect.cracks import detect_cracks
+from anomap.detect.learned.segmenter import BUILTIN_CRACK_MODEL, LearnedCracks
 from anomap.detect.onnx import OnnxSegmenter
 from anomap.detect.spalls import segment_spalls
 from anomap.errors import InputError
@@ -84,17 +85,22 @@ class FunctionSegmenter:
         return self.run(image)
 
 
-def components_result(labels: ArrayLike, class_name: str) -> SegmentationResult:
-    """(H, W) connected-component labels (0 none) of one class -> instances 1..K of it."""
+def components_result(
+    labels: ArrayLike, class_name: str, scores: ArrayLike | None = None
+) -> SegmentationResult:
+    """(H, W) connected-component labels (0 none) of one class -> instances 1..K of it;
+    ``scores`` (L,): the confidence of label l + 1 (None: 1 each)."""
     lab = np.asarray(labels)
     ids, inv = np.unique(lab, return_inverse=True)
     inst = inv.reshape(lab.shape).astype(np.int32)
     if ids.size and ids[0] != 0:
         inst += 1
     k = int(inst.max()) if inst.size else 0
-    return SegmentationResult(
-        (inst > 0).astype(np.int32), inst, np.ones(k, np.float32), (BACKGROUND, class_name)
-    )
+    conf = np.ones(k, np.float32)
+    if scores is not None and k:
+        per_label = np.asarray(scores, dtype=np.float32)
+        conf = per_label[ids[ids > 0] - 1]
+    return SegmentationResult((inst > 0).astype(np.int32), inst, conf, (BACKGROUND, class_name))
 
 
 def _onnx(*, model_yaml: str | Path | None = None, name: str | None = None) -> Segmenter:
@@ -104,13 +110,52 @@ def _onnx(*, model_yaml: str | Path | None = None, name: str | None = None) -> S
     return OnnxSegmenter.from_yaml(model_yaml, name=name)
 
 
-def _cracks(**options: Any) -> Segmenter:
-    """Classical crack detector (detect/cracks.py) on (H, W, 3) RGB; options: detect_cracks'."""
+def _cracks(
+    *,
+    method: Literal["learned", "classical"] = "learned",
+    model_yaml: str | Path | None = None,
+    threshold: float | None = None,
+    min_size_px: int = 40,
+    widen_px: int = 0,
+    **options: Any,
+) -> Segmenter:
+    """Cracks on (H, W, 3) RGB. ``learned`` (default): the crack U-Net of ``model_yaml`` (None:
+    the built-in one, detect/learned/segmenter.py) with its threshold and ``min_size_px``;
+    ``classical``: detect/cracks.py's ridge detector with ``options`` (detect_cracks').
+    ``widen_px``: each crack's pixels grown by this many (a disk), for labelling a map whose
+    points lie farther apart than a hairline crack is wide (jobs/inspect.py)."""
+    if method == "classical":
 
-    def run(image: NDArray[Any]) -> SegmentationResult:
-        return components_result(detect_cracks(image, **options).labels, "crack")
+        def classical(image: NDArray[Any]) -> SegmentationResult:
+            labels = _widened(detect_cracks(image, **options).labels, widen_px)
+            return components_result(labels, "crack")
 
-    return FunctionSegmenter("cracks", (BACKGROUND, "crack"), run)
+        return FunctionSegmenter("cracks", (BACKGROUND, "crack"), classical)
+    if options:
+        msg = f"the learned crack model takes no {', '.join(sorted(options))}; use method=classical"
+        raise InputError(msg)
+    model = LearnedCracks.from_yaml(
+        model_yaml or BUILTIN_CRACK_MODEL, threshold=threshold, min_size_px=min_size_px
+    )
+
+    def learned(image: NDArray[Any]) -> SegmentationResult:
+        found = model(image)
+        scores = [c.score for c in found.components]
+        return components_result(_widened(found.labels, widen_px), "crack", scores)
+
+    return FunctionSegmenter("cracks", (BACKGROUND, "crack"), learned)
+
+
+def _widened(labels: NDArray[Any], widen_px: int) -> NDArray[Any]:
+    """(H, W) component labels grown by ``widen_px`` into the background (a grey dilation by a
+    disk: where two grow into one pixel the larger label takes it)."""
+    if widen_px <= 0 or not np.any(labels):
+        return labels
+    import cv2
+
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * widen_px + 1, 2 * widen_px + 1))
+    grown = np.asarray(cv2.dilate(labels.astype(np.float32), disk), dtype=np.int32)
+    return np.where(labels > 0, labels, grown).astype(np.int32)
 
 
 def _spalls(**options: Any) -> Segmenter:

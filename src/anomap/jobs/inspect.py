@@ -57,8 +57,9 @@ from anomap.jobs.map import MappingResult, run_mapping
 from anomap.labeling import image_values, label_stream
 from anomap.labeling.config import KeyframeConfig, LabelingConfig, ProjectionConfig
 from anomap.mapping.config import MapJobConfig
-from anomap.quantify import quantify_defects, to_findings
+from anomap.quantify import quantify_defects, screen_cracks, to_findings
 from anomap.quantify.config import QuantifyConfig
+from anomap.quantify.support import REASONS
 from anomap.report import build_report
 from anomap.report.thumbnails import before_after_thumbnails
 from anomap.rig.model import Rig, load_rig
@@ -128,8 +129,9 @@ class DefectsConfig(StageModel):
 
     detector: Literal["masks", "model", "cracks", "spalls"] | None = None
     """Where the masks come from: ``masks`` (files named by image stamp: PNG, COCO, YOLO-seg;
-    ``masks_path``), ``model`` (a user's ONNX model, ``model_path``), ``cracks`` or ``spalls``
-    (the classical detectors of anomap.detect); None: no defect detection."""
+    ``masks_path``), ``model`` (a user's ONNX model, ``model_path``), ``cracks`` (the learned crack
+    segmenter of anomap.detect.learned) or ``spalls`` (the classical spall detector); None: no
+    defect detection."""
     camera: str | None = None
     """The rig sensor whose images are segmented; None: the rig's first rgb camera (else its
     first thermal camera)."""
@@ -140,6 +142,16 @@ class DefectsConfig(StageModel):
     class_names: tuple[str, ...] | None = None
     """Names of the mask files' class ids 1, 2, ... (``--classes spall,crack``); PNG and YOLO
     masks need them, COCO files carry their own."""
+    crack_widen_px: int = Field(0, ge=0)
+    """``--detect cracks``: each crack's pixels grown by this many before they are labelled
+    onto the map. A hairline crack is 1-3 px wide in the image, the map's points 1-2 cm apart
+    (5-10 px at 2.5 m with a 1080p camera): few points project onto it and the background
+    views outvote them. Measured (docs/detection.md): on the simulated soffit (seed 90, a
+    1.7 mm crack at ~2.5 m, found in the images) 0 px labels 1 point (no finding), 5 px finds
+    0.30 m of it, 8 px 0.83 m (0.81 m of it is in view); but in the machine room (no crack)
+    5 px gives 1 and 8 px 3 false crack findings, where the widened band of a table leg or a
+    room corner spills onto the wall behind. Default 0: no false cracks; raise it for
+    surveys of hairline cracks on open soffits and decks."""
     mask_max_offset_s: float = Field(0.005, ge=0)
     """An image takes the mask whose stamp is within this of its own (masks are named by the
     image's header stamp; a few ms allow for rounding in tools that rename files)."""
@@ -609,7 +621,10 @@ def _defects(
 ) -> tuple[FusionResult, DroppedFrames]:
     """The fusion result with the measured defects of ``cfg.defects`` added as findings (ids
     after the alarms and warnings), and the map's ``defect_class``/``finding_id`` fields; and
-    ``dropped`` with the frames the defect camera's stream left out."""
+    ``dropped`` with the frames the defect camera's stream left out. Cracks off a large plane
+    or of no crack's size are dropped (anomap.quantify.screen_cracks); the map's
+    ``defect_rejected`` field holds their points' reasons (1 + index in
+    anomap.quantify.support.REASONS, 0 elsewhere)."""
     import dataclasses
 
     dc = cfg.defects
@@ -638,9 +653,22 @@ def _defects(
         normals=cloud.fields.get("normals"),
         config=dc.quantify,
     )
-    fused = fused.extended(to_findings(measured, cloud.positions, config=dc.quantify))
+    # cracks only where cracks can be: on a large plane, of a crack's metric size
+    crack_ids = [k for k, n in names.items() if n in dc.quantify.crack_classes]
+    screened = screen_cracks(
+        measured,
+        cloud.positions,
+        crack_labelled=np.isin(label, crack_ids),
+        config=dc.quantify,
+    )
+    fused = fused.extended(to_findings(screened.kept, cloud.positions, config=dc.quantify))
     fields = dict(fused.fields)
     fields["defect_class"] = np.where(np.isin(label, list(names)), label, 0).astype(np.uint8)
+    # the dropped cracks' points, by reason (1 + index in quantify.support.REASONS), countable
+    rejected = np.zeros(label.shape[0], dtype=np.uint8)
+    for m, reason, _ in screened.rejected:
+        rejected[np.asarray(m.point_indices, dtype=np.int64)] = 1 + REASONS.index(reason)
+    fields["defect_rejected"] = rejected
     fused = dataclasses.replace(fused, fields=fields)
     return fused, dropped.merged(labels.dropped)
 
@@ -718,6 +746,8 @@ def _defect_detector(
             msg = "a defect model needs its yaml: --model model.yaml (docs/models-and-masks.md)"
             raise InputError(msg)
         options["model_yaml"] = dc.model_path
+    if dc.detector == "cracks":
+        options["widen_px"] = dc.crack_widen_px
     segmenter = create_segmenter("onnx" if dc.detector == "model" else str(dc.detector), **options)
     return segmenter_detector(segmenter), tuple(segmenter.class_names)
 

@@ -68,6 +68,60 @@ def _osim_rules() -> tuple[SeverityRule, ...]:
     )
 
 
+class CrackSupportConfig(StageModel):
+    """Where a crack can be (:mod:`anomap.quantify.support`, issue #17): a crack cluster is kept
+    only on a large plane of the map and with a crack's metric size; the others are dropped
+    with a counted reason (:func:`anomap.quantify.measure.screen_cracks`)."""
+
+    enabled: bool = True
+    """False: every crack cluster is kept (the measures alone, as before the screen)."""
+    min_length_m: PositiveFloat = 0.15
+    """Shorter cracks (along the skeleton) are dropped. Seed 003 (Charron et al.) Table 6: the
+    garage's shortest crack is 0.17 m long (0.19 m box); the soffit scene draws 0.19-1.4 m. The
+    machine room's false cracks (texture, edges of parts) are mostly 4-15 cm."""
+    max_width_m: PositiveFloat = 0.01
+    """Largest true mean width (m) ... plus ``width_spacings`` point spacings (below). Seed 003
+    Table 3: the inspection camera resolves cracks from 2.1 mm (garage) / 3.5 mm (bridge); OSIM
+    calls > 1 mm wide; wider than 1 cm is a joint, a gap or a spall's edge, not a crack."""
+    width_spacings: float = Field(3.0, ge=0)
+    """The band of points a crack labels is wider than the crack: about the labeling's hit
+    radius on each side plus a spacing (a map cannot resolve a 1 mm crack); this many spacings
+    are allowed on top of ``max_width_m``."""
+    min_elongation: PositiveFloat = 5.0
+    """Length / mean width at least this (a crack is a line; a blob of texture is not)."""
+    band_m: PositiveFloat = 0.20
+    """The support is the map within this of the crack's points (3-D), and its plane must fill
+    the band this wide on both sides of the crack: a crack lies on a surface at least about
+    0.4 m across (a column face is 0.65 m, seed 003 Table 9); a cable, a pipe, a bar of a
+    grille, a small part of a machine does not fill it. 0.15 m kept a dark line along the
+    plenum's 0.35 m duct face; 0.2 m drops it."""
+    threshold_m: PositiveFloat = 0.03
+    """Inlier distance of the support's plane: about 3 σ of the 7-13 mm scatter of the
+    simulated maps' planes (machine room floor, soffit: measured on 0.3 m patches); a survey
+    map's 1-3 mm would allow 1 cm."""
+    cell_spacings: PositiveFloat = 2.0
+    """The band's raster cell in point spacings: a sampled plane puts a point in every cell
+    of twice its spacing."""
+    min_support_points: int = Field(30, ge=3)
+    """Fewer map points around the crack: no support (a crack floating in sparse data)."""
+    min_planar_fraction: float = Field(0.6, ge=0, le=1)
+    """Share of the support's points on its plane at least this (ours: a plane with a crack near
+    an edge or a wall corner keeps 0.7 or more; a curved or cluttered surface has less)."""
+    min_on_plane_fraction: float = Field(0.8, ge=0, le=1)
+    """Share of the crack's own points on the support's plane at least this."""
+    min_fill_fraction: float = Field(0.7, ge=0, le=1)
+    """Share of the band's cells holding a point of the plane at least this (ours: the floor
+    and slab fill 0.8-1.0; the machine room's cables and machine parts 0.2-0.6)."""
+    texture_radius_m: PositiveFloat = 0.5
+    """The map within this of the crack is where other crack labels mean texture."""
+    max_texture_fraction: float = Field(0.005, ge=0, le=1)
+    """At most this share of the map within ``texture_radius_m`` of a crack may hold crack
+    labels that are no crack (specks and blobs: the clusters of no crack's size, and label
+    noise). A crack is a line on an intact surface; the detector answering the machine room's
+    concrete floor leaves 0.8-19 % around its longest chains; a true soffit crack had 0.1 %
+    (ours: 0.5 %, measured in docs/quantify.md)."""
+
+
 class QuantifyConfig(StageModel):
     """Defect quantification: clustering, plane, areas, crack skeleton, spall depth, severity."""
 
@@ -116,6 +170,27 @@ class QuantifyConfig(StageModel):
     box's width and length under 0.3 %, docs/quantify.md)."""
     crack_classes: tuple[str, ...] = ("crack",)
     """Classes measured as cracks (length along the skeleton, mean width)."""
+    crack_cluster_tolerance_m: PositiveFloat | None = None
+    """Single-linkage distance for the classes of ``crack_classes``; None: ``cluster_tolerance_m``.
+    A crack's labels have gaps (views that missed it, a coarse map): on the soffit scene
+    sampled at 2 cm, 5 cm split a 1.29 m crack in two (both kept, each with its length). 10 cm
+    joins them, but also joins the specks a detector leaves on a textured floor into chains
+    that look like cracks (the machine room), so the default stays at 5 cm."""
+    crack_link_gap_m: float = Field(0.15, ge=0)
+    """Pieces of a crack are joined across gaps up to this where one continues the other
+    (:func:`anomap.quantify.clustering.link_collinear`; 0: no joining). A crack's labels have
+    gaps (views that missed it, a coarse map): the machine room's 0.81 m painted floor crack
+    came out in three pieces 6 cm apart, a soffit crack in two; ours: 15 cm, twice the gaps
+    seen. The joined texture chains of the machine room's floor stay below a crack's size."""
+    crack_link_angle_deg: float = Field(30.0, gt=0, le=90)
+    """... where the two ends face each other within this angle (a crack goes on; specks of
+    texture rarely line up end to end)."""
+    crack_link_end_m: PositiveFloat = 0.20
+    """An end's direction is the principal axis of the piece's points within this of it."""
+    crack_link_lateral_m: PositiveFloat = 0.08
+    """... and the gap lies along the line within this, in 3-D (the machine room's painted
+    floor crack: its pieces' ends 6 cm apart across its 4 cm band and the floor's 1-3 cm
+    height scatter)."""
     crack_cell_spacings: PositiveFloat = 0.5
     """Skeleton raster cell, in spacings."""
     crack_join_spacings: PositiveFloat = 1.5
@@ -124,6 +199,11 @@ class QuantifyConfig(StageModel):
     crack_bin_spacings: PositiveFloat = 3.0
     """Points are averaged in bins of this many spacings along the skeleton; the crack's length
     is the polyline through the bin means (bends sharper than a few bins are cut)."""
+    crack_plane_ring_m: float = Field(0.05, ge=0)
+    """A crack's plane is fitted to its points and the intact points within this of them
+    (when ``min_ring_points`` are there; 0: its points alone). Its points lie near a line, so
+    their own plane turns about it with the range noise: on a 6 mm band with 9 mm noise it
+    tilted enough to make a 0.48 m soffit crack 16 % long (ours: 5 cm, a few spacings)."""
     spall_classes: tuple[str, ...] = ("spall",)
     """Classes measured as spalls (depth and volume below the intact surface)."""
     ring_inner_m: float = Field(0.02, ge=0)
@@ -147,6 +227,9 @@ class QuantifyConfig(StageModel):
     0.1–0.3, medium 0.3–1.0, wide > 1.0 mm), far below what a map's point spacing resolves."""
     min_confident_points: int = Field(30, ge=1)
     """Findings of defects with fewer points are flagged low confidence."""
+    crack_support: CrackSupportConfig = Field(default_factory=CrackSupportConfig)
+    """Where a crack can be: cracks off a large plane or of no crack's size are dropped
+    (``anomap inspect``'s defects; :func:`anomap.quantify.measure.screen_cracks`)."""
 
 
-__all__ = ["Measure", "QuantifyConfig", "SeverityRule"]
+__all__ = ["CrackSupportConfig", "Measure", "QuantifyConfig", "SeverityRule"]

@@ -23,12 +23,13 @@ from anomap.quantify.area import (
     region_raster,
 )
 from anomap.quantify.box import max_extent_m, min_area_box
-from anomap.quantify.clustering import euclidean_clusters
+from anomap.quantify.clustering import euclidean_clusters, link_collinear
 from anomap.quantify.config import QuantifyConfig
 from anomap.quantify.crack import crack_centerline
 from anomap.quantify.plane import Plane, fit_plane
 from anomap.quantify.severity import severity
 from anomap.quantify.spall import ring_indices, spall_depth
+from anomap.quantify.support import REASONS, CrackSupport, Reason, crack_rejection, crack_support
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -36,6 +37,8 @@ Vec3 = tuple[float, float, float]
 
 MAX_PROBES = 4000
 """Density probes per defect (a subsample of its region's cells beyond it)."""
+MAX_TEXTURE_PROBES = 200
+"""A crack's texture context is gathered around at most about this many of its points."""
 
 
 def _xyz(a: ArrayLike) -> Vec3:
@@ -147,7 +150,16 @@ def _measure_one(
     s_nn = cfg.spacing_m or _nn_spacing_3d(pts)
     if not np.isfinite(s_nn) or s_nn <= 0:
         s_nn = cfg.cluster_tolerance_m / 5
-    plane = fit_plane(pts, threshold_m=cfg.plane_threshold_m, iterations=cfg.plane_iterations)
+    fit_on = pts
+    if name in cfg.crack_classes and cfg.crack_plane_ring_m > 0:
+        # a crack's points lie near a line: their own plane turns about it with the range noise;
+        # the intact surface around it holds the plane
+        around = ring_indices(p, members, intact, inner_m=0.0, outer_m=cfg.crack_plane_ring_m)
+        if around.size >= cfg.min_ring_points:
+            fit_on = np.concatenate([pts, p[around]])
+    plane = fit_plane(fit_on, threshold_m=cfg.plane_threshold_m, iterations=cfg.plane_iterations)
+    if fit_on is not pts:
+        plane = dataclasses.replace(plane, inliers=plane.inliers[: pts.shape[0]])
     if normals is not None:
         plane = plane.oriented(normals[members].mean(axis=0))
 
@@ -305,12 +317,149 @@ def quantify_defects(
         idx = np.flatnonzero(cid == k)
         if idx.size < cfg.min_points:
             continue
-        for g in euclidean_clusters(
-            p[idx], tolerance_m=cfg.cluster_tolerance_m, min_points=cfg.min_points
-        ):
+        tol = cfg.cluster_tolerance_m
+        if class_names[k] in cfg.crack_classes and cfg.crack_cluster_tolerance_m is not None:
+            tol = cfg.crack_cluster_tolerance_m
+        groups = euclidean_clusters(p[idx], tolerance_m=tol, min_points=cfg.min_points)
+        if class_names[k] in cfg.crack_classes and cfg.crack_link_gap_m > 0:
+            groups = link_collinear(
+                p[idx],
+                groups,
+                gap_m=cfg.crack_link_gap_m,
+                max_angle_deg=cfg.crack_link_angle_deg,
+                end_m=cfg.crack_link_end_m,
+                lateral_m=cfg.crack_link_lateral_m,
+            )
+        for g in groups:
             m = _measure_one(p, idx[g], class_names[k], intact, nrm, cfg)
             out.append(dataclasses.replace(m, id=len(out) + 1))
     return out
+
+
+@dataclass(frozen=True)
+class CrackScreen:
+    """What :func:`screen_cracks` kept (renumbered 1..K, in their order) and what it dropped:
+    ``rejected`` holds each dropped crack with its reason and its support (empty support for a
+    crack dropped by its size alone, before any plane was fitted)."""
+
+    kept: tuple[DefectMeasurement, ...]
+    rejected: tuple[tuple[DefectMeasurement, Reason, CrackSupport], ...] = ()
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Dropped cracks per reason (every reason, zeros included) and ``kept``."""
+        out: dict[str, int] = dict.fromkeys(REASONS, 0)
+        for _, r, _ in self.rejected:
+            out[r] += 1
+        out["kept"] = sum(1 for m in self.kept if m.length_m is not None)
+        return out
+
+
+def screen_cracks(
+    measurements: Sequence[DefectMeasurement],
+    points: ArrayLike,
+    *,
+    crack_labelled: ArrayLike | None = None,
+    config: QuantifyConfig | None = None,
+) -> CrackScreen:
+    """Drop the cracks that cannot be cracks (:mod:`anomap.quantify.support`): of the measured
+    defects of ``config.crack_classes``, those shorter, wider or less elongated than a crack,
+    not on a large plane of the map, or amid crack labels that are no crack (texture: specks
+    and blobs; needs ``crack_labelled``) (``config.crack_support``); other classes pass.
+    points: (N, 3) the map the measurements' point indices refer to; crack_labelled: (N,)
+    bool, the map points labelled with a crack class (None: the measured cracks' points)."""
+    from scipy.spatial import cKDTree
+
+    cfg = config or QuantifyConfig()
+    gate = cfg.crack_support
+    p = as_points(points)
+    for m in measurements:
+        idx = np.asarray(m.point_indices, dtype=np.int64)
+        if m.class_name in cfg.crack_classes and (idx.size == 0 or int(idx.max()) >= p.shape[0]):
+            msg = (
+                f"defect {m.id} ({m.class_name}) has point indices outside the map of "
+                f"{p.shape[0]} points; pass the map it was measured on"
+            )
+            raise InputError(msg)
+    if crack_labelled is None:
+        labelled = np.zeros(p.shape[0], dtype=bool)
+        for m in measurements:
+            if m.class_name in cfg.crack_classes:
+                labelled[np.asarray(m.point_indices, dtype=np.int64)] = True
+    else:
+        labelled = np.asarray(crack_labelled, dtype=bool).reshape(-1)
+        if labelled.shape[0] != p.shape[0]:
+            msg = f"crack_labelled has {labelled.shape[0]} values for {p.shape[0]} map points"
+            raise InputError(msg)
+
+    def reject(m: DefectMeasurement, support: CrackSupport) -> Reason | None:
+        return crack_rejection(
+            support,
+            length_m=m.length_m or 0.0,
+            width_m=m.mean_width_m if m.mean_width_m is not None else float("inf"),
+            spacing_m=m.spacing_m,
+            min_length_m=gate.min_length_m,
+            max_width_m=gate.max_width_m,
+            width_spacings=gate.width_spacings,
+            min_elongation=gate.min_elongation,
+            min_support_points=gate.min_support_points,
+            min_planar_fraction=gate.min_planar_fraction,
+            min_on_plane_fraction=gate.min_on_plane_fraction,
+            min_fill_fraction=gate.min_fill_fraction,
+            max_texture_fraction=gate.max_texture_fraction,
+        )
+
+    # 1. the size alone (no plane fit): a crack on an ideal support that is still none
+    size: list[Reason | None] = []
+    crack_like = np.zeros(p.shape[0], dtype=bool)
+    for m in measurements:
+        if not gate.enabled or m.class_name not in cfg.crack_classes or m.length_m is None:
+            size.append(None)
+            continue
+        size.append(reject(m, CrackSupport.ideal()))
+        if size[-1] is None:
+            crack_like[np.asarray(m.point_indices, dtype=np.int64)] = True
+    # texture: the crack labels that are no crack (specks, blobs); another crack-sized piece
+    # nearby (a crack split by a gap, a second crack) is not texture
+    texture = labelled & ~crack_like
+
+    # 2. the support of each crack of a crack's size
+    kept: list[DefectMeasurement] = []
+    rejected: list[tuple[DefectMeasurement, Reason, CrackSupport]] = []
+    tree: cKDTree | None = None
+    for m, reason in zip(measurements, size, strict=True):
+        if not gate.enabled or m.class_name not in cfg.crack_classes or m.length_m is None:
+            kept.append(m)
+            continue
+        support = CrackSupport.empty()
+        if reason is None:
+            idx = np.asarray(m.point_indices, dtype=np.int64)
+            if tree is None:
+                tree = cKDTree(p)
+            near = tree.query_ball_point(p[idx], r=gate.band_m)
+            around = np.unique(np.concatenate([np.asarray(n, dtype=np.int64) for n in near]))
+            others = np.setdiff1d(around, idx, assume_unique=True)
+            # the texture's context: around every few members (a crack's neighbours overlap)
+            step = max(1, idx.size // MAX_TEXTURE_PROBES)
+            ctx = tree.query_ball_point(p[idx[::step]], r=gate.texture_radius_m)
+            wide = np.unique(np.concatenate([np.asarray(n, dtype=np.int64) for n in ctx]))
+            context = np.setdiff1d(wide, idx, assume_unique=True)
+            support = crack_support(
+                p[idx],
+                p[others],
+                band_m=gate.band_m,
+                threshold_m=gate.threshold_m,
+                cell_m=gate.cell_spacings * m.spacing_m,
+                iterations=cfg.plane_iterations,
+                context_labelled=texture[context],
+            )
+            reason = reject(m, support)
+        if reason is None:
+            kept.append(m)
+        else:
+            rejected.append((m, reason, support))
+    renumbered = tuple(dataclasses.replace(m, id=k + 1) for k, m in enumerate(kept))
+    return CrackScreen(renumbered, tuple(rejected))
 
 
 def to_findings(
@@ -362,4 +511,10 @@ def to_findings(
     return tuple(out)
 
 
-__all__ = ["DefectMeasurement", "quantify_defects", "to_findings"]
+__all__ = [
+    "CrackScreen",
+    "DefectMeasurement",
+    "quantify_defects",
+    "screen_cracks",
+    "to_findings",
+]

@@ -1,0 +1,103 @@
+"""End to end: ``anomap inspect --masks`` with crack masks on the simulated machine room.
+
+A 0.81 m "crack" is painted into the masks of the colour camera where the pixel's ray meets the
+floor within 2 cm of a line (on the floor's truth instance), and the whole face of the
+display (a 0.55 x 0.45 m object on a desk) is painted crack too. The crack screen must keep
+the floor's line as one crack finding of about its length (its labels come in pieces that
+quantify joins) and drop the display's blob, with
+its reason in ``map.ply``'s ``defect_rejected``. Sim truth is read here only to paint masks.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+LINE_WORLD = ((4.00, 3.05), (4.75, 3.35))  # floor (z = 0), world frame
+FLOOR_ID = 1
+DISPLAY_ID = 16
+HALF_WIDTH_M = 0.02  # the painted band: a detector's mask a few pixels wide
+
+
+def _paint_masks(sim: Path, out: Path) -> int:
+    from anomap.core.trajectory import interpolate_poses
+    from anomap.detect.registry import SegmentationResult
+    from anomap.io.masks import write_mask_png
+    from anomap.io.recording import open_recording
+    from anomap.io.trajectory import read_tum
+    from anomap.labeling.project import pixel_rays
+    from anomap.quantify.synthetic import polyline_distance
+    from anomap.rig.model import load_rig
+    from anomap.rig.resolution import resolve_rig
+    from anomap.sim.truth import read_mask
+
+    rig = load_rig(sim / "rig.yaml")
+    with open_recording(sim / "recording") as rec:
+        cam = next(s for s in resolve_rig(rec, rig).sensors if s.kind == "rgb")
+    truth = read_tum(sim / "truth" / "trajectory.tum")
+    rays = pixel_rays(cam.camera).astype(np.float64)
+    line = np.asarray(LINE_WORLD)
+    out.mkdir(parents=True)
+    seen = 0
+    for f in sorted((sim / "truth" / "masks" / "rgb").glob("*.png")):
+        stamp = int(f.stem)
+        T, _ = interpolate_poses(truth, np.array([stamp]))
+        T_world_cam = T[0] @ cam.T_base_sensor
+        d = np.einsum("ij,nj->ni", T_world_cam[:3, :3], rays)
+        o = T_world_cam[:3, 3]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = -o[2] / d[:, 2]
+            p = o[None, :] + t[:, None] * d
+        inst = read_mask(f).reshape(-1)
+        on_floor = (t > 0) & (inst == FLOOR_ID)
+        near = np.zeros(inst.shape[0], dtype=bool)
+        k = np.flatnonzero(on_floor)
+        near[k] = polyline_distance(p[k, :2], line) <= HALF_WIDTH_M
+        cls = (near | (inst == DISPLAY_ID)).reshape(cam.camera.height, cam.camera.width)
+        seen += int(near.any())
+        write_mask_png(
+            out / f"{stamp}.png",
+            SegmentationResult.from_class_mask(cls.astype(np.int32), ("crack",)),
+        )
+    return seen
+
+
+@pytest.mark.slow
+def test_inspect_keeps_the_floor_crack_and_drops_the_blob(tmp_path: Path) -> None:
+    from anomap.io.pointcloud import read_point_cloud
+    from anomap.jobs.inspect import DefectsConfig, InspectConfig, run_inspection
+    from anomap.quantify.support import REASONS
+    from anomap.sim.simulate import SimConfig, simulate
+
+    sim = tmp_path / "sim"
+    simulate(
+        SimConfig(
+            scene="machine_room",
+            duration_s=12.0,
+            scale=0.5,
+            sensors=("lidar_os1_32", "rgb", "imu"),
+        ),
+        sim,
+    )
+    assert _paint_masks(sim, tmp_path / "masks") >= 5
+    cfg = InspectConfig(
+        defects=DefectsConfig(
+            detector="masks", masks_path=tmp_path / "masks", class_names=("crack",)
+        )
+    )
+    out = tmp_path / "out"
+    run_inspection(sim / "recording", sim / "rig.yaml", out, config=cfg)
+    found = json.loads((out / "findings.json").read_text())["findings"]
+    cracks = [f for f in found if f.get("defect_class") == "crack"]
+    assert len(cracks) == 1
+    true_length = float(np.linalg.norm(np.subtract(*LINE_WORLD)))
+    # long by ~12 %: the labels smear past the ends (2 cm mask half-width, 2 cm hit radius,
+    # the floor seen at grazing angles); the labeling's precision, not the measure's
+    assert cracks[0]["measurements"]["length_m"] == pytest.approx(true_length, rel=0.2)
+    cloud = read_point_cloud(out / "map.ply")
+    rejected = cloud.fields["defect_rejected"]
+    reasons = {REASONS[int(k) - 1] for k in np.unique(rejected) if k}
+    assert reasons  # the display's blob (and label noise) dropped, with a reason
