@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tests.jobs.floor_masks import paint_masks
 
 RECT_WORLD = (4.0, 4.8, 3.0, 3.5)  # x0, x1, y0, y1 on the floor (z = 0), world frame
 FLOOR_ID = 1
@@ -26,39 +27,14 @@ FLOOR_ID = 1
 def _paint_masks(sim: Path, out: Path) -> int:
     """Class masks of the rectangle for every colour image (named by stamp); returns how many
     show some of it."""
-    from anomap.core.trajectory import interpolate_poses
-    from anomap.detect.registry import SegmentationResult
-    from anomap.io.masks import write_mask_png
-    from anomap.io.recording import open_recording
-    from anomap.io.trajectory import read_tum
-    from anomap.labeling.project import pixel_rays
-    from anomap.rig.model import load_rig
-    from anomap.rig.resolution import resolve_rig
-    from anomap.sim.truth import read_mask
-
-    rig = load_rig(sim / "rig.yaml")
-    with open_recording(sim / "recording") as rec:
-        cam = next(s for s in resolve_rig(rec, rig).sensors if s.kind == "rgb")
-    truth = read_tum(sim / "truth" / "trajectory.tum")
-    rays = pixel_rays(cam.camera).astype(np.float64)
     x0, x1, y0, y1 = RECT_WORLD
-    out.mkdir(parents=True)
-    seen = 0
-    for f in sorted((sim / "truth" / "masks" / "rgb").glob("*.png")):
-        stamp = int(f.stem)
-        T, _ = interpolate_poses(truth, np.array([stamp]))
-        T_world_cam = T[0] @ cam.T_base_sensor
-        d = np.einsum("ij,nj->ni", T_world_cam[:3, :3], rays)
-        o = T_world_cam[:3, 3]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = -o[2] / d[:, 2]
-            p = o[None, :] + t[:, None] * d
-        inside = (t > 0) & (p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)
-        floor = read_mask(f).reshape(-1) == FLOOR_ID
-        cls = (inside & floor).reshape(cam.camera.height, cam.camera.width).astype(np.int32)
-        seen += int(cls.any())
-        write_mask_png(out / f"{stamp}.png", SegmentationResult.from_class_mask(cls, ("spall",)))
-    return seen
+
+    def select(p: np.ndarray, ahead: np.ndarray, inst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        inside = ahead & (p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)
+        cls = inside & (inst == FLOOR_ID)
+        return cls, cls
+
+    return paint_masks(sim, out, "spall", select)
 
 
 @pytest.fixture(scope="module")

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tests.jobs.floor_masks import paint_masks
 
 LINE_WORLD = ((4.00, 3.05), (4.75, 3.35))  # floor (z = 0), world frame
 FLOOR_ID = 1
@@ -23,46 +24,18 @@ HALF_WIDTH_M = 0.02  # the painted band: a detector's mask a few pixels wide
 
 
 def _paint_masks(sim: Path, out: Path) -> int:
-    from anomap.core.trajectory import interpolate_poses
-    from anomap.detect.registry import SegmentationResult
-    from anomap.io.masks import write_mask_png
-    from anomap.io.recording import open_recording
-    from anomap.io.trajectory import read_tum
-    from anomap.labeling.project import pixel_rays
+    """The floor's line and the display's face as crack, in every colour image's mask."""
     from anomap.quantify.synthetic import polyline_distance
-    from anomap.rig.model import load_rig
-    from anomap.rig.resolution import resolve_rig
-    from anomap.sim.truth import read_mask
 
-    rig = load_rig(sim / "rig.yaml")
-    with open_recording(sim / "recording") as rec:
-        cam = next(s for s in resolve_rig(rec, rig).sensors if s.kind == "rgb")
-    truth = read_tum(sim / "truth" / "trajectory.tum")
-    rays = pixel_rays(cam.camera).astype(np.float64)
     line = np.asarray(LINE_WORLD)
-    out.mkdir(parents=True)
-    seen = 0
-    for f in sorted((sim / "truth" / "masks" / "rgb").glob("*.png")):
-        stamp = int(f.stem)
-        T, _ = interpolate_poses(truth, np.array([stamp]))
-        T_world_cam = T[0] @ cam.T_base_sensor
-        d = np.einsum("ij,nj->ni", T_world_cam[:3, :3], rays)
-        o = T_world_cam[:3, 3]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = -o[2] / d[:, 2]
-            p = o[None, :] + t[:, None] * d
-        inst = read_mask(f).reshape(-1)
-        on_floor = (t > 0) & (inst == FLOOR_ID)
+
+    def select(p: np.ndarray, ahead: np.ndarray, inst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         near = np.zeros(inst.shape[0], dtype=bool)
-        k = np.flatnonzero(on_floor)
+        k = np.flatnonzero(ahead & (inst == FLOOR_ID))
         near[k] = polyline_distance(p[k, :2], line) <= HALF_WIDTH_M
-        cls = (near | (inst == DISPLAY_ID)).reshape(cam.camera.height, cam.camera.width)
-        seen += int(near.any())
-        write_mask_png(
-            out / f"{stamp}.png",
-            SegmentationResult.from_class_mask(cls.astype(np.int32), ("crack",)),
-        )
-    return seen
+        return near | (inst == DISPLAY_ID), near
+
+    return paint_masks(sim, out, "crack", select)
 
 
 @pytest.mark.slow
