@@ -259,8 +259,11 @@ def main() -> None:
 
     # ours: the learned model as --detect cracks runs it (ONNX Runtime, one thread)
     learned = LearnedCracks.from_yaml(args.model, threads=1)
-    probs, l_masks, l_wall = [], [], []
+    probs, l_masks, l_wall, l_net = [], [], [], []
     for s in samples:
+        t = time.perf_counter()
+        learned.probability(s.image_rgb)  # the network alone (the 50 ms budget)
+        l_net.append(time.perf_counter() - t)
         t = time.perf_counter()
         found = learned(s.image_rgb)
         l_wall.append(time.perf_counter() - t)
@@ -270,7 +273,11 @@ def main() -> None:
     ours["test"]["probability_maps"] = threshold_scores(
         probs[N_TUNE:], [s.crack for s in samples[N_TUNE:]], tolerance_px=TOLERANCE_PX
     ).as_dict()
-    ours["seconds_per_image"] = {"wall_median_one_thread": round(float(np.median(l_wall)), 4)}
+    ours["seconds_per_image"] = {
+        "network_median_one_thread": round(float(np.median(l_net)), 4),
+        "wall_median_one_thread": round(float(np.median(l_wall)), 4),
+        "goal_network": 0.05,
+    }
     ours["model"] = {
         "yaml": str(args.model),
         "onnx_bytes": learned.model_path.stat().st_size,

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from anomap.cli.common import guard_output, progress_bar
+from anomap.cli.common import guard_output, progress_bar, read_settings
 
 app = typer.Typer(help="Train anomap's own models (PyTorch on the CPU).", no_args_is_help=True)
 
@@ -34,7 +34,7 @@ def cracks(
     import json
     import sys
 
-    from anomap.config.loading import load_model, read_yaml
+    from anomap.config.loading import load_model
     from anomap.detect.learned.config import TrainCracksConfig
     from anomap.errors import InputError
 
@@ -44,9 +44,9 @@ def cracks(
         msg = f"anomap train needs PyTorch ({err.name} is missing): pip install 'anomap[train]'"
         raise InputError(msg) from err
     guard_output(out, inputs=[data, config], folder=True)
-    settings = dict(read_yaml(config)) if config is not None else {}
+    settings, source = read_settings(config, what="training", default_source="anomap train")
     settings.update({k: v for k, v in (("steps", steps), ("seed", seed)) if v is not None})
-    cfg = load_model(TrainCracksConfig, settings, source=str(config or "options"), error=InputError)
+    cfg = load_model(TrainCracksConfig, settings, source=source, error=InputError)
     command = " ".join(["anomap", *sys.argv[1:]]) if sys.argv[1:2] == ["train"] else "anomap train"
     with progress_bar("training the crack U-Net", delay_s=0.0) as bar:
 

@@ -11,9 +11,10 @@ labeling is that pixels be labeled on the image to quantify some class type", wh
 labels (DIS-YOLO, SAM with a person's prompts, ...).
 
 The registry (:data:`SEGMENTERS`) is an explicit dict of lazy factories, no plugin discovery:
-``onnx`` (a user's model, detect/onnx.py), the classical ``cracks`` and ``spalls`` detectors
-for RGB and ``thermal_defects`` / ``thermal_spots`` for °C images. A factory imports its module
-when called, so ``import anomap.detect.registry`` stays light. :func:`segmenter_detector` and
+``onnx`` (a user's model, detect/onnx.py), ``cracks`` (the learned crack U-Net,
+detect/learned/; ``method="classical"``: the ridge detector) and the classical ``spalls``
+detector for RGB, and ``thermal_defects`` / ``thermal_spots`` for °C images; a model's
+ONNX session is made when its factory is called. :func:`segmenter_detector` and
 :func:`mask_detector` turn a segmenter or imported masks into ``label_stream``'s ``detector``.
 
 Class ids: ``class_names[c]`` is the name of class id ``c``; id 0 is always ``"background"``.
@@ -200,7 +201,7 @@ def _thermal_spots(**options: Any) -> Segmenter:
 #: its module when called. Options go to the detector function (its keyword arguments).
 SEGMENTERS: dict[str, Callable[..., Segmenter]] = {
     "onnx": _onnx,  # model_yaml=...: a user's ONNX model (detect/onnx.py)
-    "cracks": _cracks,  # RGB, class crack (detect/cracks.py: detect_cracks)
+    "cracks": _cracks,  # RGB, class crack (detect/learned; method=classical: detect/cracks.py)
     "spalls": _spalls,  # RGB, class spall (detect/spalls.py: segment_spalls)
     "thermal_defects": _thermal_defects,  # °C, hot / cold (thermal.segment_thermal_defects)
     "thermal_spots": _thermal_spots,  # °C, hot / cold (thermal.hot_cold_spots)

@@ -58,10 +58,12 @@ class TrainResult:
     seconds: float
     best: Evaluation
     onnx_counts: PixelCounts
-    """Pooled counts of the exported model run by ONNX Runtime on the selection images at the
-    selected threshold (what ``--detect cracks`` does), not the PyTorch figure."""
+    """Pooled counts of the exported model's probability maps (ONNX Runtime) on the selection
+    images at the selected threshold: the check that the export gives the PyTorch selection
+    figure. ``--detect cracks`` also drops small and shallow parts; bench/bench_cracks.py
+    measures that whole step."""
     ms_per_image: float
-    """ONNX Runtime, one thread, mean over the selection images."""
+    """The network alone (ONNX Runtime, one thread), mean over the selection images."""
 
     def text(self) -> str:
         c = self.onnx_counts

@@ -21,7 +21,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from anomap.detect.cracks import CrackResult, measure_cracks
+from anomap.detect.cracks import (
+    CrackResult,
+    flatten_illumination,
+    measure_cracks,
+    remove_small_components,
+    to_grey,
+)
 from anomap.detect.onnx import OnnxModelSpec, load_model_spec
 from anomap.errors import FormatError, InputError
 
@@ -42,20 +48,25 @@ def threshold_cracks(
     from scipy import ndimage as ndi
 
     p = np.asarray(probability, dtype=np.float32)
-    mask = p >= threshold
-    labels, n = ndi.label(mask, structure=np.ones((3, 3), dtype=bool))
-    if n == 0:
+    mask = remove_small_components(p >= threshold, min_size_px=min_size_px, connectivity=8)
+    labels, k = ndi.label(mask, structure=np.ones((3, 3), dtype=bool))
+    if k == 0:
         return mask, labels.astype(np.int32), np.zeros(0, np.float32)
-    sizes = np.bincount(labels.ravel(), minlength=n + 1)
-    keep = sizes >= min_size_px
-    keep[0] = False
-    new_id = np.cumsum(keep).astype(np.int32) * keep
-    labels = new_id[labels]
-    mask = labels > 0
-    k = int(new_id.max())
-    sums = np.bincount(labels.ravel(), weights=p.ravel(), minlength=k + 1)[1:]
-    scores = (sums / np.maximum(sizes[keep], 1)).astype(np.float32)
-    return mask, labels.astype(np.int32), scores
+    scores = ndi.mean(p, labels=labels, index=np.arange(1, k + 1))
+    return mask, labels.astype(np.int32), np.asarray(scores, dtype=np.float32)
+
+
+def pad_to_stride(image: NDArray[Any], stride: int = 32) -> NDArray[Any]:
+    """The (H', W', ...) image reflected out to multiples of ``stride`` (edge-repeated where it
+    is too small to reflect); crop a result back with ``[:H, :W]``."""
+    h, w = image.shape[:2]
+    ph, pw = (-h) % stride, (-w) % stride
+    if ph == 0 and pw == 0:
+        return image
+    pad = [(0, ph), (0, pw)] + [(0, 0)] * (image.ndim - 2)
+    if min(h, w) > max(ph, pw):
+        return np.pad(image, pad, mode="reflect")
+    return np.pad(image, pad, mode="edge")
 
 
 def line_depth(
@@ -77,12 +88,9 @@ def line_depth(
     k = int(labels.max()) if labels.size else 0
     if k == 0:
         return np.zeros(0, np.float32)
-    img = np.asarray(image)
-    rgb = img if img.ndim == 2 else img[:, :, :3].mean(axis=2)
-    grey = np.asarray(rgb, dtype=np.float32)
-    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (window_px, window_px))
-    closed = np.asarray(cv2.morphologyEx(grey, cv2.MORPH_CLOSE, disk), dtype=np.float32)
-    depth = 1.0 - grey / np.maximum(closed, 1.0)
+    flat = flatten_illumination(to_grey(image), mode="closing", size_px=window_px)
+    depth = 1.0 - flat
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (window_px | 1, window_px | 1))
     index = np.arange(1, k + 1)
     inside = np.asarray(ndi.mean(depth, labels=labels, index=index), dtype=np.float64)
     # each crack's ring: its label spread by the disk, where no crack is
@@ -156,18 +164,13 @@ class LearnedCracks:
         if self.spec.color_order == "BGR":
             img = img[:, :, ::-1]
         h, w = img.shape[:2]
-        ph, pw = (-h) % PAD_STRIDE, (-w) % PAD_STRIDE
-        pad = ((0, ph), (0, pw), (0, 0))
-        if min(h, w) > max(ph, pw):
-            x = np.pad(img.astype(np.float32), pad, mode="reflect")
-        else:
-            x = np.pad(img.astype(np.float32), pad, mode="edge")
+        x = pad_to_stride(img.astype(np.float32), PAD_STRIDE)
         mean = np.asarray(self.spec.mean, dtype=np.float32)
         std = np.asarray(self.spec.std, dtype=np.float32)
         normed = np.asarray((x * np.float32(self.spec.scale) - mean) / std, dtype=np.float32)
         feed = np.ascontiguousarray(normed.transpose(2, 0, 1)[None])
         (logits,) = self._session.run(None, {self._input: feed})
-        z = np.asarray(logits, dtype=np.float32).reshape(h + ph, w + pw)[:h, :w]
+        z = np.asarray(logits, dtype=np.float32).reshape(x.shape[:2])[:h, :w]
         return np.asarray(1.0 / (1.0 + np.exp(-z)), dtype=np.float32)
 
     def __call__(self, image: NDArray[Any]) -> CrackResult:
@@ -187,4 +190,11 @@ class LearnedCracks:
         )
 
 
-__all__ = ["BUILTIN_CRACK_MODEL", "PAD_STRIDE", "LearnedCracks", "line_depth", "threshold_cracks"]
+__all__ = [
+    "BUILTIN_CRACK_MODEL",
+    "PAD_STRIDE",
+    "LearnedCracks",
+    "line_depth",
+    "pad_to_stride",
+    "threshold_cracks",
+]

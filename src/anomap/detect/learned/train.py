@@ -29,7 +29,7 @@ from torch.nn import functional
 
 from anomap.detect.learned.augment import AugmentSettings, augment_sample
 from anomap.detect.learned.config import TrainCracksConfig
-from anomap.detect.learned.segmenter import PAD_STRIDE
+from anomap.detect.learned.segmenter import PAD_STRIDE, pad_to_stride
 from anomap.detect.learned.unet import UNet
 from anomap.detect.metrics import PixelCounts, pixel_counts, sum_counts, threshold_scores
 
@@ -75,20 +75,10 @@ def normalise(image: NDArray[np.uint8]) -> NDArray[np.float32]:
     return np.ascontiguousarray(x.transpose(2, 0, 1))
 
 
-def pad_to(image: NDArray[Any], stride: int) -> tuple[NDArray[Any], tuple[int, int]]:
-    """The (H', W', ...) image reflected out to multiples of ``stride``, and the (H, W) to crop
-    the output back to."""
-    h, w = image.shape[:2]
-    ph, pw = (-h) % stride, (-w) % stride
-    if ph == 0 and pw == 0:
-        return image, (h, w)
-    pad = [(0, ph), (0, pw)] + [(0, 0)] * (image.ndim - 2)
-    return np.pad(image, pad, mode="reflect" if min(h, w) > max(ph, pw) else "edge"), (h, w)
-
-
 def predict_probability(model: Any, image: NDArray[np.uint8]) -> NDArray[np.float32]:
     """(H, W) float32 crack probability of a (H, W, 3) uint8 RGB image (torch, for training)."""
-    padded, (h, w) = pad_to(image, PAD_STRIDE)
+    h, w = image.shape[:2]
+    padded = pad_to_stride(image, PAD_STRIDE)
     with torch.no_grad():
         x = torch.from_numpy(normalise(padded))[None]
         logits = model(x.contiguous(memory_format=torch.channels_last))
@@ -254,7 +244,6 @@ __all__ = [
     "evaluate",
     "normalise",
     "onnx_bytes",
-    "pad_to",
     "predict_probability",
     "train_cracks",
 ]
