@@ -65,3 +65,15 @@ def test_bad_settings_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture
         ["train", "cracks", str(data), "--out", str(tmp_path / "m"), "--config", str(cfg)], capsys
     )
     assert_one_line_error(code, err, "crop_px (30) must be a multiple of 16")
+
+
+def test_a_settings_file_that_is_not_a_mapping_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = _folder(tmp_path / "cf", ["001"])
+    cfg = tmp_path / "train.yaml"
+    cfg.write_text("- steps\n- 3\n")
+    code, _, err = run(
+        ["train", "cracks", str(data), "--out", str(tmp_path / "m"), "--config", str(cfg)], capsys
+    )
+    assert_one_line_error(code, err, "expected a mapping of training settings")
